@@ -1,0 +1,346 @@
+"""The one typed configuration of a run: a *scenario*.
+
+A scenario file (TOML, under ``scenarios/``) holds the world (map, obstacles, start, goal,
+payload, faults) and every parameter of every service. Services never keep their own
+constants: they receive the scenario and read their section.
+
+Units are SI (m, s, kg, N, rad) unless a field says otherwise. The defaults are the paper's
+Nao values (Hawley & Suleiman 2019, section 8.1) where the paper gives one.
+
+Sections that may change while a service runs are listed in :data:`RUNTIME_PARAMS`.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+from typing import Literal
+
+import msgspec
+
+SCENARIO_DIR = Path(__file__).resolve().parent.parent / "scenarios"
+DEFAULT_SCENARIO = SCENARIO_DIR / "default.toml"
+
+
+class Section(msgspec.Struct, forbid_unknown_fields=True, kw_only=True, frozen=True):
+    """Base of every config section: unknown keys in a scenario file are an error."""
+
+
+class ModelConfig(Section, kw_only=True):
+    """Coupled robot-object-robot model, eqs. 4-14 (section 8.1 defaults)."""
+
+    g: float = 9.81
+    """Gravity, m/s²."""
+    T: float = 1.0 / 60.0
+    """Control period, s (the paper's 16.7 ms)."""
+    M: float = 5.1
+    """Mass of each robot, M_c1 = M_c2, kg."""
+    K1: float = 100.0
+    """Arm compliance stiffness of robot 1, N/m."""
+    K2: float = 100.0
+    """Arm compliance stiffness of robot 2, N/m."""
+    m0: float = 1.0
+    """Carried mass (table + payload) used by the model until estimated, kg."""
+    z_c: float = 0.315
+    """CoM height of each robot, m."""
+    L: float = 0.20
+    """Desired distance between the two CoMs along the carrying axis, m."""
+    x1_href: float = 0.1
+    """Reference hand position of robot 1 w.r.t. its CoM (carrying axis), m."""
+    x2_href: float = -0.1
+    """Reference hand position of robot 2 w.r.t. its CoM (carrying axis), m."""
+    y_href: float = 0.0
+    """Reference lateral hand position w.r.t. the CoM (both robots), m."""
+    K_lateral: float = 100.0
+    """Lateral arm stiffness of each robot (eq. 6 on the y axis), N/m."""
+
+
+class MpcConfig(Section, kw_only=True):
+    """ZMP-preview MPC, eqs. 17-20."""
+
+    horizon_s: float = 1.2
+    """Preview horizon N·T, s."""
+    Q_e: float = 1.0
+    """Weight on the ZMP tracking error e (eq. 16)."""
+    R: float = 1e-6
+    """Weight on the jerk input u."""
+    Q_x: float = 0.0
+    """Weight on the state X."""
+    Q_d: float = 0.0
+    """Weight on the relative torso displacement Δx_c (eq. 19), 1/m²-scaled like Q_e."""
+    e_minus: float = -0.05
+    """Lower bound on Δx_c = x_c2 - x_c1 - L (eq. 20), m."""
+    e_plus: float = 0.05
+    """Upper bound on Δx_c (eq. 20), m."""
+    use_delta_bounds: bool = True
+    """Enforce eq. 20 as a hard constraint."""
+    zmp_constraints: bool = False
+    """Constrain the ZMP to the support polygon instead of pure tracking."""
+    reference_offset: bool = True
+    """Shift the ZMP reference by a detected position error at once (Fig. 14)."""
+    measured_feedback: bool = False
+    """Feed the measured CoM state back instead of the predicted one (paper's future work)."""
+    stale_ticks: int = 3
+    """A robot silent for more than this many ticks triggers a safe stop."""
+    mass_change_threshold: float = 0.05
+    """Rebuild the model when the estimated mass moves by more than this, kg."""
+
+
+class GaitConfig(Section, kw_only=True):
+    """Pace gait and feet geometry, shared by the footstep planner and the simulator."""
+
+    step_length_max: float = 0.04
+    """Longest step along the carrying axis, m."""
+    step_lateral_max: float = 0.03
+    """Longest sidestep, m."""
+    step_yaw_max: float = 0.15
+    """Largest turn per step, rad."""
+    step_duration: float = 0.6
+    """Duration of one step (single + double support), s."""
+    double_support_ratio: float = 0.3
+    """Fraction of a step spent in double support."""
+    foot_length: float = 0.16
+    """Foot sole length, m."""
+    foot_width: float = 0.088
+    """Foot sole width, m."""
+    foot_separation: float = 0.10
+    """Distance between the two feet centres of one robot, m."""
+    walking_speed: float = 0.03
+    """Nominal walking speed of the pair, m/s (the paper's experiments: about 0.02)."""
+
+
+class PlannerConfig(Section, kw_only=True):
+    """Lattice global planner (section 3.1)."""
+
+    resolution: float = 0.025
+    """Grid cell size, m."""
+    headings: int = 16
+    """Number of discrete headings of the object."""
+    safety_margin: float = 0.05
+    """Obstacle inflation, m."""
+    turn_rate: float = 0.3
+    """Turning speed of the pair in place, rad/s (primitive costs)."""
+    primitives: str = "primitives.json"
+    """Motion primitive table, relative to services/planner/."""
+    goal_tolerance_xy: float = 0.05
+    """Goal reached within this distance, m."""
+    goal_tolerance_yaw: float = 0.05
+    """Goal reached within this heading error, rad."""
+
+
+class FsmConfig(Section, kw_only=True):
+    """Synchronization FSM (Fig. 7). Thresholds on RP_err, m (negative: too close)."""
+
+    eps1: float = -0.01
+    """State 2 below this: too close."""
+    eps2: float = -0.025
+    """State 3 below this: arms near their limit."""
+    eps3: float = 0.01
+    """State 4 above this: too far."""
+    eps4: float = 0.025
+    """State 5 above this: arms extended."""
+    hysteresis: float = 0.003
+    """Return to a milder state only this far inside its threshold, m."""
+    step_scale_fast: float = 1.5
+    """Step length factor for the robot that speeds up."""
+    step_scale_slow: float = 0.5
+    """Step length factor for the robot that slows down."""
+
+
+class ArmConfig(Section, kw_only=True):
+    """Arm compliance controller (Fig. 15) and the PD servos of the arms."""
+
+    stiffness: float = 50.0
+    """Apparent hand stiffness of the compliance, N/m (section 8.2.1 measured 50)."""
+    servo_kp: float = 8.0
+    """Joint PD servo stiffness K of eq. 28, N·m/rad."""
+    servo_kd: float = 0.2
+    """Joint PD servo damping, N·m·s/rad."""
+    Kp1: float = 0.5
+    """Feedback gain: shoulder-pitch error to shoulder displacement."""
+    Kp2: float = 1.0
+    """Gain from shoulder displacement to hand displacement (IK stage)."""
+    K_ff: float = 0.02
+    """Feedforward gain: estimated F_x to hand displacement, m/N."""
+    q_e_ref: float = 0.0
+    """Reference shoulder-pitch position error q_e^ref, rad."""
+    q_e_threshold: float = 0.005
+    """Deadband on the shoulder-pitch error, rad."""
+    force_threshold: float = 0.5
+    """Deadband on the estimated F_x, N."""
+    hand_range: float = 0.05
+    """Operational range of the hands around their reference, ± m."""
+    enabled: bool = True
+    """Run the compliance controller (off: the arms hold their reference)."""
+
+
+class EstimatorConfig(Section, kw_only=True):
+    """Force and mass estimation (eqs. 25-29)."""
+
+    force_process_noise: float = 0.5
+    """Kalman process noise on the hand force, N²/s."""
+    force_measurement_noise: float = 1.0
+    """Kalman measurement noise on the hand force, N²."""
+    mass_time_constant: float = 0.3
+    """Low-pass time constant of the mass share, s."""
+    force_deadband: float = 0.2
+    """Forces below this are read as zero, N (section 8.2.1 deadbands)."""
+
+
+class SimConfig(Section, kw_only=True):
+    """MuJoCo simulator."""
+
+    physics_dt: float = 1.0 / 600.0
+    """Physics step, s (10 substeps per control tick at 60 Hz)."""
+    seed: int = 0
+    """Seed of every noise source."""
+    lockstep: bool = True
+    """Wait for every command of tick k before stepping (deterministic)."""
+    lockstep_timeout_s: float = 2.0
+    """Wall time to wait for commands in lockstep before holding still, s."""
+    encoder_resolution: float = 2.0 * 3.141592653589793 / 4096
+    """Joint encoder quantum, rad (12-bit)."""
+    odometry_noise: float = 0.002
+    """Odometry position noise per tick, m (1 sigma)."""
+    odometry_drift: float = 0.0005
+    """Odometry drift per second of walking, m/s."""
+    imu_noise: float = 0.01
+    """IMU acceleration noise, m/s² (1 sigma)."""
+    com_force_limit: float = 200.0
+    """Force limit of the planar torso actuators, N."""
+
+
+class Box(Section, kw_only=True, tag_field="kind", tag="box"):
+    """A box obstacle; in a scenario file ``kind = "box"``."""
+
+    x: float
+    y: float
+    yaw: float = 0.0
+    size_x: float
+    """Full length, m."""
+    size_y: float
+    """Full width, m."""
+    height: float = 0.5
+
+
+class Cylinder(Section, kw_only=True, tag_field="kind", tag="cylinder"):
+    """A cylinder obstacle; in a scenario file ``kind = "cylinder"``."""
+
+    x: float
+    y: float
+    radius: float
+    height: float = 0.5
+
+
+class Pose2D(Section, kw_only=True):
+    x: float
+    y: float
+    yaw: float = 0.0
+    """Heading of the carrying axis (robot 1 → robot 2), rad."""
+
+
+class TableConfig(Section, kw_only=True):
+    length: float = 0.6
+    """Along the carrying axis, m."""
+    width: float = 0.2
+    mass: float = 0.3
+    """Table alone, kg (light and rigid)."""
+    height: float = 0.25
+    """Table top height above the floor, m."""
+
+
+class Fault(Section, kw_only=True):
+    """A fault fired at a sim time: the same effect as the matching tandem/cmd/sim/* command."""
+
+    at_s: float
+    kind: Literal["slip", "push", "payload", "dropout"]
+    robot: int = 2
+    dx: float = 0.0
+    dy: float = 0.0
+    fx: float = 0.0
+    fy: float = 0.0
+    duration_s: float = 0.0
+    mass: float = 0.0
+    ticks: int = 0
+
+
+class WorldConfig(Section, kw_only=True):
+    size_x: float = 4.0
+    """Map extent along x from 0, m."""
+    size_y: float = 4.0
+    """Map extent along y from 0, m."""
+    obstacles: list[Box | Cylinder] = []
+    start: Pose2D = Pose2D(x=0.5, y=0.5)
+    """Start pose of the object's centre."""
+    goal: Pose2D | None = None
+    """Goal sent at start-up by the launcher (None: wait for tandem/cmd/goal)."""
+    table: TableConfig = TableConfig()
+    payload: float = 0.0
+    """Mass on the table at start, kg (0 to 2.23)."""
+    faults: list[Fault] = []
+
+
+class Scenario(Section, kw_only=True):
+    name: str = "default"
+    description: str = ""
+    world: WorldConfig = WorldConfig()
+    model: ModelConfig = ModelConfig()
+    mpc: MpcConfig = MpcConfig()
+    gait: GaitConfig = GaitConfig()
+    planner: PlannerConfig = PlannerConfig()
+    fsm: FsmConfig = FsmConfig()
+    arm: ArmConfig = ArmConfig()
+    estimator: EstimatorConfig = EstimatorConfig()
+    sim: SimConfig = SimConfig()
+
+
+RUNTIME_PARAMS: dict[str, tuple[str, ...]] = {
+    "central_mpc": ("mpc.Q_e", "mpc.Q_d", "mpc.R", "mpc.reference_offset", "mpc.measured_feedback"),
+    "robot_agent": ("arm.enabled", "arm.Kp1", "arm.K_ff", "fsm.hysteresis"),
+    "planner": ("planner.safety_margin",),
+    "simulator": ("sim.lockstep_timeout_s",),
+}
+"""Per service, the dotted parameters a user may change at run time by a put on …/params."""
+
+
+class ConfigError(ValueError):
+    """A scenario file that cannot be used, with the file and the offending field."""
+
+
+def load_scenario(path: str | Path | None = None) -> Scenario:
+    """Read and validate a scenario file (TOML). ``None`` gives the default scenario."""
+    path = Path(path) if path is not None else DEFAULT_SCENARIO
+    try:
+        raw = tomllib.loads(path.read_text())
+    except (OSError, tomllib.TOMLDecodeError) as exc:
+        raise ConfigError(f"{path}: {exc}") from exc
+    return scenario_from_dict(raw, source=str(path))
+
+
+def scenario_from_dict(raw: dict, source: str = "<dict>") -> Scenario:
+    """Validate a plain mapping as a scenario."""
+    try:
+        return msgspec.convert(raw, Scenario, strict=True)
+    except msgspec.ValidationError as exc:
+        raise ConfigError(f"{source}: {exc}") from exc
+
+
+def scenario_to_dict(scenario: Scenario) -> dict:
+    """The scenario as plain builtins (what is recorded as the MCAP attachment)."""
+    return msgspec.to_builtins(scenario)
+
+
+def get_param(scenario: Scenario, dotted: str) -> object:
+    """Read ``section.field`` from a scenario."""
+    section, _, name = dotted.partition(".")
+    return getattr(getattr(scenario, section), name)
+
+
+def set_param(scenario: Scenario, dotted: str, value: object) -> Scenario:
+    """Return a copy of the scenario with ``section.field`` set, validated like a file."""
+    raw = scenario_to_dict(scenario)
+    section, _, name = dotted.partition(".")
+    if section not in raw or name not in raw[section]:
+        raise ConfigError(f"unknown parameter {dotted!r}")
+    raw[section][name] = value
+    return scenario_from_dict(raw, source=f"set {dotted}")

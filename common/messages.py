@@ -1,0 +1,430 @@
+"""Every message on the bus, as a typed struct (msgspec).
+
+Rules (DESIGN.md, "Messages"):
+
+- JSON on the wire, so a person can type a command with ``zenoh put``.
+- Strict validation on decode: wrong types, missing fields, unknown fields, NaN/inf and
+  oversized strings are rejected with a :class:`DecodeError` that says which field and why.
+- Every message published by a service carries a :class:`Header`. Commands typed by a
+  person (``cmd/*``) may leave it out.
+- :func:`json_schema` gives each type's JSON Schema: the recorder writes it as the MCAP
+  channel schema (encoding ``jsonschema``).
+
+Frames: world frame is x forward along the map, y left, z up, origin at the map corner.
+Units are SI unless a field says otherwise. Per-robot arrays are indexed by robot - 1.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Annotated, Any, Literal, TypeVar
+
+import msgspec
+from msgspec import Meta
+
+# -- constrained scalars ---------------------------------------------------------------------
+
+Float = Annotated[float, Meta(description="finite float")]
+Name = Annotated[str, Meta(max_length=64, pattern=r"^[A-Za-z0-9_./-]*$")]
+Text = Annotated[str, Meta(max_length=2048)]
+RobotId = Annotated[int, Meta(ge=1, le=2)]
+NonNeg = Annotated[float, Meta(ge=0.0)]
+Vec2 = Annotated[list[float], Meta(min_length=2, max_length=2)]
+Vec3 = Annotated[list[float], Meta(min_length=3, max_length=3)]
+Quat = Annotated[list[float], Meta(min_length=4, max_length=4, description="w, x, y, z")]
+Series = Annotated[list[float], Meta(max_length=100_000)]
+
+MAX_PAYLOAD_BYTES = 1_000_000
+"""Payloads larger than this are rejected before parsing."""
+
+
+class Message(msgspec.Struct, forbid_unknown_fields=True, kw_only=True, omit_defaults=False):
+    """Base of every bus message."""
+
+
+class Header(Message, kw_only=True):
+    stamp: NonNeg
+    """Simulation time of the tick this message belongs to, s."""
+    tick: Annotated[int, Meta(ge=0)]
+    """Control tick k (T = 1/60 s)."""
+    sender: Name
+    """Publishing service, e.g. ``robot_agent.1``."""
+    seq: Annotated[int, Meta(ge=0)]
+    """Per-publisher sequence number (gap = lost messages)."""
+
+
+# -- user commands (cmd/*) -------------------------------------------------------------------
+
+
+class Goal(Message, kw_only=True):
+    """``tandem/cmd/goal``: where the object's centre must go."""
+
+    x: Float
+    """m, world frame."""
+    y: Float
+    """m, world frame."""
+    yaw: Float = 0.0
+    """Heading of the carrying axis, rad."""
+    header: Header | None = None
+
+
+class Stop(Message, kw_only=True):
+    """``tandem/cmd/stop``: stop walking and hold (any JSON object, e.g. ``{}``)."""
+
+    reason: Text = "user"
+    header: Header | None = None
+
+
+class Resume(Message, kw_only=True):
+    """``tandem/cmd/resume``: resume after a stop."""
+
+    reason: Text = "user"
+    header: Header | None = None
+
+
+class SlipCmd(Message, kw_only=True):
+    """``tandem/cmd/sim/slip``: instantaneous foot slip of one robot."""
+
+    robot: RobotId
+    dx: Float
+    """m, world frame."""
+    dy: Float = 0.0
+    """m, world frame."""
+    header: Header | None = None
+
+
+class PushCmd(Message, kw_only=True):
+    """``tandem/cmd/sim/push``: external force on a robot's torso."""
+
+    robot: RobotId
+    fx: Float
+    """N, world frame."""
+    fy: Float = 0.0
+    """N, world frame."""
+    duration_s: Annotated[float, Meta(gt=0.0, le=10.0)]
+    header: Header | None = None
+
+
+class PayloadCmd(Message, kw_only=True):
+    """``tandem/cmd/sim/payload``: set the mass on the table."""
+
+    mass: Annotated[float, Meta(ge=0.0, le=2.23)]
+    """kg (the paper's range 0 to 2.23)."""
+    header: Header | None = None
+
+
+class DropoutCmd(Message, kw_only=True):
+    """``tandem/cmd/sim/dropout``: a robot's sensors go silent for N ticks."""
+
+    robot: RobotId
+    ticks: Annotated[int, Meta(ge=1, le=10_000)]
+    header: Header | None = None
+
+
+class ResetCmd(Message, kw_only=True):
+    """``tandem/cmd/sim/reset``: back to the scenario's start."""
+
+    header: Header | None = None
+
+
+# -- simulator -------------------------------------------------------------------------------
+
+
+class Clock(Message, kw_only=True):
+    """``tandem/sim/clock``: published each tick, before the sensors."""
+
+    header: Header
+    mode: Literal["lockstep", "realtime"]
+    deadline_misses: Annotated[int, Meta(ge=0)] = 0
+
+
+class Sensors(Message, kw_only=True):
+    """``tandem/robot/{i}/sensors``: what the hardware gives, nothing more."""
+
+    header: Header
+    robot: RobotId
+    joint_positions: dict[Name, Float]
+    """Arm joint encoders (12-bit quantized), rad, by joint name."""
+    motor_position_errors: dict[Name, Float]
+    """q_d − q per arm joint, rad (eq. 28)."""
+    imu_acc: Vec3
+    """Torso accelerometer, m/s², torso frame."""
+    imu_gyro: Vec3
+    """Torso gyro, rad/s, torso frame."""
+    odometry: Vec3
+    """Torso x, y (m) and yaw (rad) in the world frame, noisy and drifting."""
+    foot_forces: dict[Name, Float]
+    """Normal force per foot (``left``, ``right``), N."""
+
+
+class RobotTruth(Message, kw_only=True):
+    com: Vec3
+    """True CoM position, m, world."""
+    com_vel: Vec3
+    """m/s."""
+    com_acc: Vec3
+    """m/s²."""
+    yaw: Float
+    """Torso heading, rad."""
+    hands: list[Vec3]
+    """Left, right hand positions, m, world."""
+    hand_force: Vec3
+    """Sum of forces the table exerts on the hands, N, world."""
+    zmp: Vec2
+    """Measured ZMP from the simulated physics (eq. A.7), m, world."""
+    zmp_in_support: bool
+    """Measured ZMP inside the current support polygon."""
+    support_polygon: list[Vec2]
+    """Convex hull of the feet in contact, m, world."""
+    feet: list[Vec3]
+    """Left, right foot x, y, yaw."""
+
+
+class Truth(Message, kw_only=True):
+    """``tandem/sim/truth``: ground truth for logs, plots and tests. No controller reads it."""
+
+    header: Header
+    robots: Annotated[list[RobotTruth], Meta(min_length=2, max_length=2)]
+    table: Vec3
+    """Table centre x, y, yaw."""
+    payload: NonNeg
+    """Mass on the table, kg."""
+    carried_mass: NonNeg
+    """Table + payload, kg (the model's m0)."""
+    collision: bool
+    """Any robot or table geom touching an obstacle."""
+
+
+# -- robot agents ----------------------------------------------------------------------------
+
+
+class Footstep(Message, kw_only=True):
+    x: Float
+    """Foot centre, m, world."""
+    y: Float
+    yaw: Float
+    """rad."""
+    side: Literal["left", "right"]
+    t_start: Float
+    """Sim time the foot lands / support starts, s."""
+    t_end: Float
+    """Sim time support ends, s."""
+
+
+class Footsteps(Message, kw_only=True):
+    """``tandem/robot/{i}/footsteps`` and a robot's part of ``tandem/planner/footsteps``."""
+
+    header: Header
+    robot: RobotId
+    steps: Annotated[list[Footstep], Meta(max_length=10_000)]
+    fsm_state: Annotated[int, Meta(ge=1, le=5)] = 1
+    modified: bool = False
+    """Steps were changed by the synchronization FSM."""
+
+
+class RobotState(Message, kw_only=True):
+    """``tandem/robot/{i}/state``: the agent's estimates."""
+
+    header: Header
+    robot: RobotId
+    com: Vec3
+    """Estimated CoM x, y (m) and yaw (rad), world (odometry)."""
+    com_vel: Vec2
+    """m/s."""
+    rp_error: Vec2
+    """Relative position error RP_err (x along the carrying axis, y lateral), m."""
+    relative_pose: Vec3
+    """Estimated partner torso pose in this torso's frame (eq. 22): x, y, yaw."""
+    hand_position_error: Vec3
+    """P_e of eq. 24, m, torso frame."""
+    hand_orientation_error: Float
+    """Angle of R_e of eq. 24, rad."""
+    hand_force: Vec3
+    """Estimated external force on the hands (eqs. 25-28, Kalman), N, torso frame."""
+    mass_share: NonNeg
+    """This robot's share of the carried mass (eq. 29), kg."""
+    mass_share_std: NonNeg
+    """1-sigma uncertainty of ``mass_share``, kg."""
+    fsm_state: Annotated[int, Meta(ge=1, le=5)]
+    walking: bool
+    reason: Text = ""
+    """Why it is not walking (partner lost, stop command, ...)."""
+
+
+class ArmCmd(Message, kw_only=True):
+    """``tandem/robot/{i}/arm_cmd``: arm joint position targets."""
+
+    header: Header
+    robot: RobotId
+    joint_targets: dict[Name, Float]
+    """rad, by joint name."""
+
+
+# -- central MPC -----------------------------------------------------------------------------
+
+
+class ComCmd(Message, kw_only=True):
+    """``tandem/robot/{i}/com_cmd``: the CoM reference for the next tick."""
+
+    header: Header
+    robot: RobotId
+    com: Vec2
+    """CoM x, y, m, world."""
+    com_vel: Vec2
+    com_acc: Vec2
+    yaw: Float
+    """Torso heading to hold, rad."""
+    safe_stop: bool = False
+    """True while the MPC holds the CoM because an input is stale or lost."""
+
+
+class MpcPlan(Message, kw_only=True):
+    """``tandem/mpc/plan``: the horizon of this tick's solve, both axes."""
+
+    header: Header
+    com_pred: list[Series]
+    """Predicted CoM along the carrying axis, robot 1 then robot 2, m."""
+    zmp_pred: list[Series]
+    """Predicted ZMP, same layout, m."""
+    zmp_ref: list[Series]
+    """ZMP reference, same layout, m."""
+    delta_xc: Float
+    """Δx_c = x_c2 − x_c1 − L now, m."""
+    solve_time_s: NonNeg
+    status: Name
+    mass: NonNeg
+    """Carried mass the model uses, kg."""
+    safe_stop: bool = False
+
+
+# -- planner ---------------------------------------------------------------------------------
+
+
+class Path(Message, kw_only=True):
+    """``tandem/planner/path``: the global path of the object's centre."""
+
+    header: Header
+    poses: Annotated[list[Vec3], Meta(max_length=100_000)]
+    """x, y (m), yaw (rad), world."""
+    cost_s: NonNeg
+    """Path cost: its duration at the pair's speed, s."""
+    expansions: Annotated[int, Meta(ge=0)]
+    goal: Goal
+
+
+class PlannerFootsteps(Message, kw_only=True):
+    """``tandem/planner/footsteps``: nominal footsteps of both robots."""
+
+    header: Header
+    robots: Annotated[list[Footsteps], Meta(min_length=2, max_length=2)]
+
+
+class PlanRequest(Message, kw_only=True):
+    """Payload of a get on ``tandem/planner/plan`` (or the selector ``?x=..;y=..;yaw=..``)."""
+
+    x: Float
+    y: Float
+    yaw: Float = 0.0
+    start: Vec3 | None = None
+    """Start pose; default: the pair's current estimate."""
+
+
+# -- service runtime -------------------------------------------------------------------------
+
+
+class Status(Message, kw_only=True):
+    """Reply of ``tandem/<service>/status``."""
+
+    service: Name
+    uptime_s: NonNeg
+    tick: Annotated[int, Meta(ge=0)]
+    counters: dict[Name, int]
+    last_error: Text = ""
+    state: Name = "running"
+
+
+class Error(Message, kw_only=True):
+    """``tandem/<service>/error``: why an input was rejected."""
+
+    header: Header
+    service: Name
+    key: Annotated[str, Meta(max_length=512)]
+    reason: Text
+    payload_excerpt: Annotated[str, Meta(max_length=256)] = ""
+
+
+class ParamSet(Message, kw_only=True):
+    """A put on ``tandem/<service>/params``: one run-time parameter."""
+
+    name: Name
+    """Dotted, e.g. ``mpc.Q_d``."""
+    value: Any
+
+
+class Params(Message, kw_only=True):
+    """Reply of a get on ``tandem/<service>/params``."""
+
+    service: Name
+    values: dict[str, Any]
+    writable: list[str]
+
+
+# -- codec -----------------------------------------------------------------------------------
+
+M = TypeVar("M", bound="Message")
+
+_ENCODER = msgspec.json.Encoder()
+_DECODERS: dict[type, msgspec.json.Decoder] = {}
+
+
+class DecodeError(ValueError):
+    """A payload that is not a valid message: ``str(exc)`` says which field and why."""
+
+
+def encode(msg: Message) -> bytes:
+    """Message → JSON bytes."""
+    return _ENCODER.encode(msg)
+
+
+def _check_finite(value: object, path: str = "$") -> None:
+    # JSON has no NaN/inf, but msgspec accepts the literals; reject them explicitly.
+    if isinstance(value, float):
+        if not math.isfinite(value):
+            raise DecodeError(f"non-finite number at `{path}`")
+    elif isinstance(value, msgspec.Struct):
+        for field in value.__struct_fields__:
+            _check_finite(getattr(value, field), f"{path}.{field}")
+    elif isinstance(value, list):
+        for i, item in enumerate(value):
+            _check_finite(item, f"{path}[{i}]")
+    elif isinstance(value, dict):
+        for k, item in value.items():
+            _check_finite(item, f"{path}.{k}")
+
+
+def decode(payload: bytes | bytearray | memoryview, kind: type[M]) -> M:
+    """JSON bytes → a validated message of ``kind``; raises :class:`DecodeError`."""
+    data = bytes(payload)
+    if len(data) > MAX_PAYLOAD_BYTES:
+        raise DecodeError(f"payload of {len(data)} bytes exceeds {MAX_PAYLOAD_BYTES}")
+    decoder = _DECODERS.get(kind)
+    if decoder is None:
+        decoder = _DECODERS[kind] = msgspec.json.Decoder(kind)
+    try:
+        msg = decoder.decode(data)
+    except msgspec.ValidationError as exc:
+        raise DecodeError(f"invalid {kind.__name__}: {exc}") from None
+    except msgspec.DecodeError as exc:
+        raise DecodeError(f"malformed JSON for {kind.__name__}: {exc}") from None
+    _check_finite(msg)
+    return msg
+
+
+def json_schema(kind: type[Message]) -> dict:
+    """The JSON Schema of one message type (self-contained, with ``$defs``)."""
+    return msgspec.json.schema(kind)
+
+
+def header(stamp: float, tick: int, sender: str, seq: int) -> Header:
+    """Shorthand used by publishers (the bus layer fills ``seq``)."""
+    return Header(stamp=stamp, tick=tick, sender=sender, seq=seq)
