@@ -34,7 +34,7 @@ def robot_pose(center: tuple[float, float, float], L: float, robot: int) -> tupl
     sign = -1.0 if robot == 1 else 1.0
     d = axis_direction(theta)
     yaw = theta if robot == 1 else wrap_angle(theta + math.pi)
-    return (x + sign * 0.5 * L * d[0], y + sign * 0.5 * L * d[1], yaw)
+    return (float(x + sign * 0.5 * L * d[0]), float(y + sign * 0.5 * L * d[1]), yaw)
 
 
 def center_pose(
