@@ -193,6 +193,8 @@ class Truth(Message, kw_only=True):
     """Table + payload, kg (the model's m0)."""
     collision: bool
     """Any robot or table geom touching an obstacle."""
+    dropouts: list[Annotated[int, Meta(ge=0)]] = msgspec.field(default_factory=lambda: [0, 0])
+    """Ticks of sensor dropout left per robot (0: publishing)."""
 
 
 # -- robot agents ----------------------------------------------------------------------------
@@ -249,6 +251,9 @@ class RobotState(Message, kw_only=True):
     walking: bool
     reason: Text = ""
     """Why it is not walking (partner lost, stop command, ...)."""
+    object_pose: Vec3 | None = None
+    """T_ob^{r_i} of eq. 21: table centre x, y (m) and yaw (rad) in this torso's frame; the
+    partner combines it with its own into the relative pose (eq. 22)."""
 
 
 class ArmCmd(Message, kw_only=True):

@@ -1,0 +1,208 @@
+"""The one way to reach the Zenoh bus: session, typed publish/subscribe, queries, liveliness.
+
+Every process reaches the others only through the router endpoint it is given (DESIGN.md,
+"Placement"), read from the environment:
+
+- ``TANDEM_ZENOH_CONNECT``: comma-separated endpoints, default ``tcp/127.0.0.1:7447``
+- ``TANDEM_ZENOH_MODE``: ``client`` (default) or ``peer``
+- ``TANDEM_ZENOH_CONFIG``: a zenoh JSON5 config file, applied before the two above
+- ``TANDEM_ROOT``: key root, default ``tandem``
+
+Payloads are JSON (:mod:`common.messages`); the encoding field is never relied on, since the
+``zenoh`` CLI sends ``zenoh/bytes``.
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Generic, TypeVar
+
+import zenoh
+
+from common import messages as m
+from common.keys import Keys, root_from_env
+
+DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
+M = TypeVar("M", bound=m.Message)
+
+
+@dataclass(frozen=True)
+class BusConfig:
+    """Where and how to connect."""
+
+    connect: tuple[str, ...] = (DEFAULT_ENDPOINT,)
+    mode: str = "client"
+    config_file: Path | None = None
+    root: str = "tandem"
+
+    @classmethod
+    def from_env(cls) -> BusConfig:
+        connect = os.environ.get("TANDEM_ZENOH_CONNECT", DEFAULT_ENDPOINT)
+        config_file = os.environ.get("TANDEM_ZENOH_CONFIG")
+        return cls(
+            connect=tuple(e.strip() for e in connect.split(",") if e.strip()),
+            mode=os.environ.get("TANDEM_ZENOH_MODE", "client"),
+            config_file=Path(config_file) if config_file else None,
+            root=root_from_env(),
+        )
+
+    def zenoh_config(self) -> zenoh.Config:
+        conf = (
+            zenoh.Config.from_file(str(self.config_file)) if self.config_file else zenoh.Config()
+        )
+        conf.insert_json5("mode", f'"{self.mode}"')
+        endpoints = ", ".join(f'"{e}"' for e in self.connect)
+        conf.insert_json5("connect/endpoints", f"[{endpoints}]")
+        if self.mode == "client":
+            # A service must not come up talking to nobody: fail if the router is absent.
+            conf.insert_json5("scouting/multicast/enabled", "false")
+        return conf
+
+
+class TypedPublisher(Generic[M]):
+    """Publishes one message type on one key, numbering its headers."""
+
+    def __init__(self, publisher: zenoh.Publisher, sender: str) -> None:
+        self._publisher = publisher
+        self._sender = sender
+        self._seq = 0
+        self._lock = threading.Lock()
+
+    def header(self, stamp: float, tick: int) -> m.Header:
+        """Next header of this publisher (the sequence number lets receivers count losses)."""
+        with self._lock:
+            seq = self._seq
+            self._seq += 1
+        return m.Header(stamp=stamp, tick=tick, sender=self._sender, seq=seq)
+
+    def put(self, msg: M) -> None:
+        self._publisher.put(m.encode(msg))
+
+    def close(self) -> None:
+        self._publisher.undeclare()
+
+
+@dataclass
+class Bus:
+    """A Zenoh session with tandem's typed helpers. Use as a context manager."""
+
+    config: BusConfig = field(default_factory=BusConfig.from_env)
+    sender: str = "tandem"
+    session: zenoh.Session = field(init=False)
+    keys: Keys = field(init=False)
+    _declared: list = field(init=False, default_factory=list)
+
+    def __post_init__(self) -> None:
+        self.session = zenoh.open(self.config.zenoh_config())
+        self.keys = Keys(self.config.root)
+
+    # -- publish -----------------------------------------------------------------------------
+
+    def publisher(self, key: str, kind: type[M], *, reliable: bool = True) -> TypedPublisher[M]:
+        del kind  # the type documents intent; encoding is by the message itself
+        pub = self.session.declare_publisher(
+            key,
+            congestion_control=zenoh.CongestionControl.BLOCK if reliable else None,
+        )
+        typed: TypedPublisher[M] = TypedPublisher(pub, self.sender)
+        self._declared.append(pub)
+        return typed
+
+    def put(self, key: str, msg: m.Message) -> None:
+        """One-off publication (commands, errors)."""
+        self.session.put(key, m.encode(msg))
+
+    # -- subscribe ---------------------------------------------------------------------------
+
+    def subscribe(
+        self,
+        key: str,
+        kind: type[M],
+        on_message: Callable[[str, M], None],
+        on_invalid: Callable[[str, bytes, m.DecodeError], None],
+    ) -> zenoh.Subscriber:
+        """Decode every sample on ``key`` as ``kind``; bad payloads go to ``on_invalid``."""
+
+        def handler(sample: zenoh.Sample) -> None:
+            payload = sample.payload.to_bytes()
+            key_str = str(sample.key_expr)
+            try:
+                msg = m.decode(payload, kind)
+            except m.DecodeError as exc:
+                on_invalid(key_str, payload, exc)
+                return
+            on_message(key_str, msg)
+
+        sub = self.session.declare_subscriber(key, handler)
+        self._declared.append(sub)
+        return sub
+
+    def subscribe_raw(self, key: str, on_sample: Callable[[zenoh.Sample], None]) -> zenoh.Subscriber:
+        sub = self.session.declare_subscriber(key, on_sample)
+        self._declared.append(sub)
+        return sub
+
+    # -- queries -----------------------------------------------------------------------------
+
+    def queryable(self, key: str, on_query: Callable[[zenoh.Query], None]) -> zenoh.Queryable:
+        q = self.session.declare_queryable(key, on_query, complete=True)
+        self._declared.append(q)
+        return q
+
+    def get(
+        self, selector: str, payload: bytes | None = None, timeout: float = 2.0
+    ) -> list[tuple[str, bytes, bool]]:
+        """All replies as (key, payload, ok) — ok is False for an error reply."""
+        replies = self.session.get(selector, payload=payload, timeout=timeout)
+        out: list[tuple[str, bytes, bool]] = []
+        for reply in replies:
+            if reply.ok is not None:
+                out.append((str(reply.ok.key_expr), reply.ok.payload.to_bytes(), True))
+            else:
+                out.append(("", reply.err.payload.to_bytes(), False))
+        return out
+
+    # -- liveliness --------------------------------------------------------------------------
+
+    def declare_token(self, key: str) -> zenoh.LivelinessToken:
+        token = self.session.liveliness().declare_token(key)
+        self._declared.append(token)
+        return token
+
+    def watch_liveliness(
+        self, key_expr: str, on_change: Callable[[str, bool], None]
+    ) -> zenoh.Subscriber:
+        """Call ``on_change(key, alive)`` for every token appearing or vanishing, history included."""
+
+        def handler(sample: zenoh.Sample) -> None:
+            on_change(str(sample.key_expr), sample.kind == zenoh.SampleKind.PUT)
+
+        sub = self.session.liveliness().declare_subscriber(key_expr, handler, history=True)
+        self._declared.append(sub)
+        return sub
+
+    def alive(self, key_expr: str, timeout: float = 2.0) -> list[str]:
+        """Keys of the liveliness tokens alive now."""
+        replies = self.session.liveliness().get(key_expr, timeout=timeout)
+        return [str(r.ok.key_expr) for r in replies if r.ok is not None]
+
+    # -- lifetime ----------------------------------------------------------------------------
+
+    def close(self) -> None:
+        for entity in reversed(self._declared):
+            try:
+                entity.undeclare()
+            except zenoh.ZError:
+                pass  # already gone with its session
+        self._declared.clear()
+        self.session.close()
+
+    def __enter__(self) -> Bus:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

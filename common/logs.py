@@ -1,0 +1,63 @@
+"""Structured logs: one logfmt line per event on stderr (``t=… level=… service=… msg=… k=v``).
+
+Readable by a person in ``tandem up``'s prefixed output and parseable by a machine.
+"""
+
+from __future__ import annotations
+
+import sys
+import threading
+import time
+from typing import TextIO
+
+_LOCK = threading.Lock()
+_LEVELS = {"debug": 10, "info": 20, "warning": 30, "error": 40}
+
+
+def _quote(value: object) -> str:
+    text = str(value)
+    if text == "" or any(c in text for c in ' ="\n'):
+        text = '"' + text.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
+    return text
+
+
+class Logger:
+    """Minimal structured logger bound to a service name."""
+
+    def __init__(self, service: str, stream: TextIO | None = None, level: str = "info") -> None:
+        self.service = service
+        self._stream = stream
+        self.level = _LEVELS[level]
+
+    def log(self, level: str, msg: str, **fields: object) -> None:
+        if _LEVELS[level] < self.level:
+            return
+        parts = [
+            f"t={time.strftime('%H:%M:%S')}.{int(time.time() * 1000) % 1000:03d}",
+            f"level={level}",
+            f"service={self.service}",
+            f"msg={_quote(msg)}",
+        ]
+        parts += [f"{k}={_quote(v)}" for k, v in fields.items()]
+        with _LOCK:
+            stream = self._stream or sys.stderr
+            stream.write(" ".join(parts) + "\n")
+            stream.flush()
+
+    def debug(self, msg: str, **fields: object) -> None:
+        self.log("debug", msg, **fields)
+
+    def info(self, msg: str, **fields: object) -> None:
+        self.log("info", msg, **fields)
+
+    def warning(self, msg: str, **fields: object) -> None:
+        self.log("warning", msg, **fields)
+
+    def error(self, msg: str, **fields: object) -> None:
+        self.log("error", msg, **fields)
+
+
+def get_logger(service: str) -> Logger:
+    import os
+
+    return Logger(service, level=os.environ.get("TANDEM_LOG_LEVEL", "info"))

@@ -1,0 +1,214 @@
+"""What every service shares: start-up, liveliness, status, parameters, errors, shutdown.
+
+A service is a thin layer over its numerical core::
+
+    with Service("central_mpc", scenario) as svc:
+        svc.subscribe(svc.keys.state(1), RobotState, on_state)
+        pub = svc.publisher(svc.keys.com_cmd(1), ComCmd)
+        svc.start()
+        while svc.running: ...
+
+:meth:`Service.start` declares the liveliness token ``<root>/alive/<name>``, the
+``<root>/<name>/status`` queryable (uptime, tick, counters, last error) and
+``<root>/<name>/params`` (get: read all parameters; put a :class:`~common.messages.ParamSet`:
+change one that :data:`common.config.RUNTIME_PARAMS` lists as writable). Every rejected
+input is answered on ``<root>/<name>/error`` with the key and the reason, and logged; the
+service keeps running. SIGINT/SIGTERM set :attr:`Service.stop_event`; :meth:`close`
+(also on ``with`` exit) undeclares everything after in-flight handlers have returned.
+"""
+
+from __future__ import annotations
+
+import collections
+import signal
+import threading
+import time
+import traceback
+from collections.abc import Callable
+from typing import Any, TypeVar
+
+import zenoh
+
+from common import config as cfg
+from common import messages as m
+from common.bus import Bus, BusConfig, TypedPublisher
+from common.logs import get_logger
+
+M = TypeVar("M", bound=m.Message)
+
+
+class Service:
+    """The runtime of one tandem process."""
+
+    def __init__(
+        self,
+        name: str,
+        scenario: cfg.Scenario,
+        *,
+        kind: str | None = None,
+        bus_config: BusConfig | None = None,
+        on_param: Callable[[str, object], None] | None = None,
+    ) -> None:
+        self.name = name
+        self.kind = kind or name.split(".")[0]
+        self.scenario = scenario
+        self.log = get_logger(name)
+        self.bus = Bus(bus_config or BusConfig.from_env(), sender=name)
+        self.keys = self.bus.keys
+        self.counters: collections.Counter[str] = collections.Counter()
+        self.tick = 0
+        self.state = "starting"
+        self.last_error = ""
+        self.stop_event = threading.Event()
+        self.started_at = time.monotonic()
+        self._on_param = on_param
+        self._lock = threading.RLock()
+        self._clock_stamp = 0.0
+        self._error_pub = self.bus.publisher(self.keys.error(name), m.Error)
+        self._inflight = 0
+        self._inflight_done = threading.Condition()
+
+    # -- lifecycle ---------------------------------------------------------------------------
+
+    def start(self) -> None:
+        """Declare liveliness, status and params; install signal handlers (main thread only)."""
+        # Handlers first: once the token is up, anyone may ask us to stop.
+        if threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                signal.signal(sig, lambda signum, _frame: self.request_stop(f"signal {signum}"))
+        self.bus.queryable(self.keys.status(self.name), self._on_status)
+        self.bus.queryable(self.keys.params(self.name), self._on_params_get)
+        self.subscribe(self.keys.params(self.name), m.ParamSet, self._on_params_set)
+        self.bus.declare_token(self.keys.alive(self.name))
+        self.state = "running"
+        self.log.info("service up", root=self.keys.root, connect=",".join(self.bus.config.connect))
+
+    @property
+    def running(self) -> bool:
+        return not self.stop_event.is_set()
+
+    def request_stop(self, reason: str) -> None:
+        if not self.stop_event.is_set():
+            self.log.info("stopping", reason=reason)
+            self.state = "stopping"
+            self.stop_event.set()
+
+    def wait(self, timeout: float | None = None) -> bool:
+        """Block until a stop is requested (or timeout); True if stopping."""
+        return self.stop_event.wait(timeout)
+
+    def close(self) -> None:
+        """Finish in-flight handlers, then undeclare everything and close the session."""
+        self.stop_event.set()
+        with self._inflight_done:
+            self._inflight_done.wait_for(lambda: self._inflight == 0, timeout=5.0)
+        self.state = "stopped"
+        self.bus.close()
+        self.log.info("service stopped", **{k: v for k, v in sorted(self.counters.items())})
+
+    def __enter__(self) -> Service:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # -- publish / subscribe -----------------------------------------------------------------
+
+    def publisher(self, key: str, kind: type[M]) -> TypedPublisher[M]:
+        return self.bus.publisher(key, kind)
+
+    def subscribe(
+        self, key: str, kind: type[M], handler: Callable[[str, M], None]
+    ) -> zenoh.Subscriber:
+        """Subscribe with validation: a bad payload or a handler failure → :meth:`reject`."""
+
+        def on_message(key_str: str, msg: M) -> None:
+            with self._inflight_done:
+                self._inflight += 1
+            try:
+                self.counters[f"rx.{kind.__name__}"] += 1
+                handler(key_str, msg)
+            except ValueError as exc:  # semantic rejection by the core
+                self.reject(key_str, m.encode(msg), str(exc))
+            except Exception as exc:
+                self.log.error("handler failed", key=key_str, trace=traceback.format_exc())
+                self.reject(key_str, m.encode(msg), f"internal error: {exc!r}")
+            finally:
+                with self._inflight_done:
+                    self._inflight -= 1
+                    self._inflight_done.notify_all()
+
+        def on_invalid(key_str: str, payload: bytes, exc: m.DecodeError) -> None:
+            self.reject(key_str, payload, str(exc))
+
+        return self.bus.subscribe(key, kind, on_message, on_invalid)
+
+    def reject(self, key: str, payload: bytes, reason: str) -> None:
+        """Answer a rejected input on ``…/error`` and in the log; never raises."""
+        excerpt = payload[:200].decode("utf-8", errors="replace")
+        reason = reason[:2000]
+        with self._lock:
+            self.counters["errors"] += 1
+            self.last_error = f"{key}: {reason}"
+        self.log.warning("rejected input", key=key, reason=reason)
+        try:
+            msg = m.Error(
+                header=self._error_pub.header(self._clock_stamp, self.tick),
+                service=self.name,
+                key=key[:512],
+                reason=reason,
+                payload_excerpt=excerpt[:256],
+            )
+            self._error_pub.put(msg)
+        except Exception as exc:  # the session may be closing; the log has it
+            self.log.error("could not publish error", reason=repr(exc))
+
+    def set_time(self, stamp: float, tick: int) -> None:
+        """The sim time and tick the service is at (for status and error headers)."""
+        self._clock_stamp = stamp
+        self.tick = tick
+
+    # -- status and params -------------------------------------------------------------------
+
+    def status(self) -> m.Status:
+        with self._lock:
+            return m.Status(
+                service=self.name,
+                uptime_s=time.monotonic() - self.started_at,
+                tick=self.tick,
+                counters=dict(self.counters),
+                last_error=self.last_error[:2048],
+                state=self.state,
+            )
+
+    def _on_status(self, query: zenoh.Query) -> None:
+        query.reply(self.keys.status(self.name), m.encode(self.status()))
+
+    def writable_params(self) -> tuple[str, ...]:
+        return cfg.RUNTIME_PARAMS.get(self.kind, ())
+
+    def params(self) -> m.Params:
+        return m.Params(
+            service=self.name,
+            values=cfg.scenario_to_dict(self.scenario),
+            writable=list(self.writable_params()),
+        )
+
+    def _on_params_get(self, query: zenoh.Query) -> None:
+        query.reply(self.keys.params(self.name), m.encode(self.params()))
+
+    def _on_params_set(self, key: str, msg: m.ParamSet) -> None:
+        if msg.name not in self.writable_params():
+            raise ValueError(
+                f"parameter {msg.name!r} is not writable at run time; writable: "
+                f"{', '.join(self.writable_params()) or 'none'}"
+            )
+        try:
+            scenario = cfg.set_param(self.scenario, msg.name, msg.value)
+        except cfg.ConfigError as exc:
+            raise ValueError(str(exc)) from None
+        value: Any = cfg.get_param(scenario, msg.name)
+        if self._on_param is not None:
+            self._on_param(msg.name, value)
+        self.scenario = scenario
+        self.log.info("parameter changed", name=msg.name, value=value)

@@ -1,0 +1,86 @@
+"""The service runtime of a real running service: errors, status, params, liveliness."""
+
+from __future__ import annotations
+
+import json
+import threading
+import time
+
+import zenoh
+
+from common import messages as m
+from tests.conftest import BusEnv, Proc, wait_for
+from tests.malformed import malformed_payloads
+
+
+def start_recorder(bus_env: BusEnv, tmp_path) -> Proc:  # noqa: ANN001
+    proc = bus_env.spawn("recorder-rt", "-m", "services.recorder", "--out", str(tmp_path))
+    with bus_env.bus() as bus:
+        wait_for(lambda: bus.alive(bus.keys.alive("recorder")), timeout=20, what="recorder up")
+    return proc
+
+
+def test_thousand_malformed_payloads_each_get_an_error_and_the_service_keeps_serving(
+    bus_env: BusEnv, tmp_path
+) -> None:  # noqa: ANN001
+    proc = start_recorder(bus_env, tmp_path)
+    errors: list[m.Error] = []
+    lock = threading.Lock()
+
+    def on_error(_key: str, err: m.Error) -> None:
+        with lock:
+            errors.append(err)
+
+    valid = {"name": "mpc.Q_d", "value": 0.001}
+    payloads = malformed_payloads(1000, valid)
+    with bus_env.bus() as bus:
+        target = bus.keys.params("recorder")
+        bus.subscribe(bus.keys.error("recorder"), m.Error, on_error, lambda *a: None)
+        time.sleep(0.3)
+        for payload in payloads:
+            bus.session.put(target, payload, congestion_control=zenoh.CongestionControl.BLOCK)
+        wait_for(lambda: len(errors) >= 1000, timeout=60, what=f"1000 error replies (got {len(errors)})")
+        replies = bus.get(bus.keys.status("recorder"))
+    assert len(errors) == 1000
+    assert all(e.key == target and e.reason for e in errors)
+    assert [e.header.seq for e in errors] == list(range(1000))
+    reasons = " ".join(e.reason for e in errors)
+    for says in ("malformed JSON", "missing required field", "Expected", "unknown field", "length"):
+        assert says in reasons
+    status = m.decode(replies[0][1], m.Status)
+    assert status.state == "running"
+    assert status.counters["errors"] == 1000
+    assert proc.alive()
+    assert proc.stop() == 0
+
+
+def test_params_read_and_a_non_writable_parameter_is_refused(bus_env: BusEnv, tmp_path) -> None:  # noqa: ANN001
+    proc = start_recorder(bus_env, tmp_path)
+    errors: list[m.Error] = []
+    with bus_env.bus() as bus:
+        bus.subscribe(bus.keys.error("recorder"), m.Error, lambda _k, e: errors.append(e), print)
+        replies = bus.get(bus.keys.params("recorder"))
+        params = m.decode(replies[0][1], m.Params)
+        assert params.values["model"]["M"] == 5.1
+        assert params.writable == []
+        time.sleep(0.2)
+        bus.session.put(bus.keys.params("recorder"), json.dumps(valid_set()).encode())
+        wait_for(lambda: errors, timeout=10, what="the refusal")
+    assert "not writable" in errors[0].reason
+    assert proc.stop() == 0
+
+
+def valid_set() -> dict:
+    return {"name": "mpc.Q_d", "value": 0.001}
+
+
+def test_sigterm_stops_the_service_cleanly_and_drops_its_token(bus_env: BusEnv, tmp_path) -> None:  # noqa: ANN001
+    proc = start_recorder(bus_env, tmp_path)
+    changes: list[tuple[str, bool]] = []
+    with bus_env.bus() as bus:
+        bus.watch_liveliness(bus.keys.alive("recorder"), lambda k, a: changes.append((k, a)))
+        wait_for(lambda: changes, timeout=10, what="the token")
+        proc.popen.terminate()
+        assert proc.popen.wait(20) == 0
+        wait_for(lambda: changes[-1][1] is False, timeout=10, what="token gone")
+    assert "service stopped" in proc.log()
