@@ -84,6 +84,9 @@ class MpcConfig(Section, kw_only=True):
     """A robot silent for more than this many ticks triggers a safe stop."""
     mass_change_threshold: float = 0.05
     """Rebuild the model when the estimated mass moves by more than this, kg."""
+    jump_threshold: float = 0.005
+    """A measured CoM this far from the predicted one is a detected position error, m
+    (the state jumps to the measurement and, with reference_offset, the reference shifts)."""
 
 
 class GaitConfig(Section, kw_only=True):
@@ -126,6 +129,20 @@ class PlannerConfig(Section, kw_only=True):
     """Goal reached within this distance, m."""
     goal_tolerance_yaw: float = 0.05
     """Goal reached within this heading error, rad."""
+    sidestep_speed: float = 0.02
+    """Lateral (sidestep) speed of the pair, m/s (primitive costs)."""
+    robot_width: float = 0.30
+    """Body footprint of one robot across its facing direction, m."""
+    robot_depth: float = 0.20
+    """Body footprint of one robot along its facing direction, m."""
+    heuristic_resolution: float = 0.1
+    """Cell size of the coarse 2-D obstacle-aware distance map of the A* heuristic, m."""
+    path_step: float = 0.01
+    """Spacing of the densified output path, m (headings every ≤ 0.05 rad)."""
+    max_expansions: int = 2_000_000
+    """Search budget: give up (no path) after this many expansions."""
+    heuristic_weight: float = 1.0
+    """A* weight w on the heuristic: 1 = optimal; w > 1 is faster with cost ≤ w × optimum."""
 
 
 class FsmConfig(Section, kw_only=True):
@@ -145,6 +162,12 @@ class FsmConfig(Section, kw_only=True):
     """Step length factor for the robot that speeds up."""
     step_scale_slow: float = 0.5
     """Step length factor for the robot that slows down."""
+    start_delay: float = 0.5
+    """Footsteps start this long after the planner message stamp (same tick for both agents), s."""
+    partner_timeout_ticks: int = 3
+    """The partner's state older than this many ticks counts as silent: stop and hold."""
+    publish_horizon: float = 3.0
+    """Publish the footsteps starting within this time ahead, s (≥ the MPC horizon N·T)."""
 
 
 class ArmConfig(Section, kw_only=True):
@@ -170,8 +193,17 @@ class ArmConfig(Section, kw_only=True):
     """Deadband on the estimated F_x, N."""
     hand_range: float = 0.05
     """Operational range of the hands around their reference, ± m."""
+    time_constant: float = 0.1
+    """First-order lag of the hand offset toward its compliance target, s (smooths the loop)."""
+    ik_iterations: int = 8
+    """Damped least-squares iterations of the arm IK per tick (warm-started)."""
     enabled: bool = True
     """Run the compliance controller (off: the arms hold their reference)."""
+    hand_stiffness: float = 100.0
+    """Passive stiffness of both hands together along the carrying axis of the simulated
+    arms, N/m (the paper's 50-100 range); sets the wrist-pitch servo (common.robot_model)."""
+    wrist_kd: float = 0.01
+    """Wrist-pitch servo damping, N·m·s/rad."""
 
 
 class EstimatorConfig(Section, kw_only=True):
@@ -185,6 +217,12 @@ class EstimatorConfig(Section, kw_only=True):
     """Low-pass time constant of the mass share, s."""
     force_deadband: float = 0.2
     """Forces below this are read as zero, N (section 8.2.1 deadbands)."""
+    force_initial_std: float = 5.0
+    """Initial 1-sigma of the hand force estimate, N."""
+    force_regularization: float = 1e-6
+    """Damping of the least-squares inversion of Jᵀ (eq. 27), (N·m)² per N² (near singular arms)."""
+    velocity_time_constant: float = 0.1
+    """Low-pass time constant of the CoM velocity from odometry differences, s."""
 
 
 class SimConfig(Section, kw_only=True):
@@ -208,6 +246,24 @@ class SimConfig(Section, kw_only=True):
     """IMU acceleration noise, m/s² (1 sigma)."""
     com_force_limit: float = 200.0
     """Force limit of the planar torso actuators, N."""
+    com_torque_limit: float = 20.0
+    """Torque limit of the torso yaw actuator, N·m."""
+    com_bandwidth: float = 30.0
+    """Natural frequency of the torso PD tracking the commanded CoM, rad/s."""
+    com_damping_ratio: float = 1.0
+    """Damping ratio of the torso PD tracking."""
+    gyro_noise: float = 0.005
+    """IMU gyro noise, rad/s (1 sigma)."""
+    foot_force_noise: float = 0.5
+    """Foot force sensor noise, N (1 sigma)."""
+    swing_height: float = 0.02
+    """Foot lift during swing, m."""
+    slip_max: float = 0.2
+    """Largest foot slip a fault may apply, m."""
+    push_max: float = 200.0
+    """Largest push force a fault may apply, N."""
+    settle_s: float = 1.0
+    """Physics time run at reset before tick 0 so the arms take the table load, s."""
 
 
 class Box(Section, kw_only=True, tag_field="kind", tag="box"):

@@ -136,6 +136,10 @@ class Clock(Message, kw_only=True):
     header: Header
     mode: Literal["lockstep", "realtime"]
     deadline_misses: Annotated[int, Meta(ge=0)] = 0
+    sensing: Annotated[list[bool], Meta(min_length=2, max_length=2)] = msgspec.field(
+        default_factory=lambda: [True, True]
+    )
+    """Per robot: its sensors are published this tick (False during a dropout)."""
 
 
 class Sensors(Message, kw_only=True):

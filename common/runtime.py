@@ -208,7 +208,11 @@ class Service:
         except cfg.ConfigError as exc:
             raise ValueError(str(exc)) from None
         value: Any = cfg.get_param(scenario, msg.name)
+        previous, self.scenario = self.scenario, scenario
         if self._on_param is not None:
-            self._on_param(msg.name, value)
-        self.scenario = scenario
+            try:
+                self._on_param(msg.name, value)  # reads self.scenario, the new one
+            except Exception:
+                self.scenario = previous
+                raise
         self.log.info("parameter changed", name=msg.name, value=value)

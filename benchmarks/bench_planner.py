@@ -1,0 +1,129 @@
+"""Lattice planner benchmark: planning time and expansions on random 10 × 10 m maps.
+
+30 random obstacles (boxes with yaw and cylinders, seeded), start near one corner, goal at
+the far corner, 2.5 cm cells and 16 headings (the defaults). Map/lattice construction is
+timed separately from planning (the service builds it once per scenario).
+
+Modes: optimal A* (heuristic weight 1) and weighted A* (w = 1.1, cost within 10 % of the
+optimum). Peer, measured in the same run on the same maps: the same search with a
+2-D-only heuristic (the obstacle-aware distance term without the heading term); with
+``--dijkstra`` also plain Dijkstra (zero heuristic) on the first map.
+
+    python -m benchmarks.bench_planner [--quick] [--maps N] [--seed S] [--dijkstra]
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import statistics
+import time
+
+import msgspec
+import numpy as np
+
+from common.config import Box, Cylinder, Scenario, WorldConfig
+from services.planner.errors import PlanningError
+from services.planner.search import Planner
+
+START = (0.8, 0.8, 0.0)
+GOAL = (9.2, 9.2, math.pi / 2)
+
+
+def random_scenario(seed: int, n_obstacles: int = 30, size: float = 10.0) -> Scenario:
+    """A 10 × 10 m world with seeded random obstacles, kept clear of start and goal."""
+    rng = np.random.default_rng(seed)
+    obstacles: list[Box | Cylinder] = []
+    while len(obstacles) < n_obstacles:
+        x, y = rng.uniform(0.5, size - 0.5, 2)
+        if min(math.hypot(x - START[0], y - START[1]), math.hypot(x - GOAL[0], y - GOAL[1])) < 1.5:
+            continue
+        if rng.random() < 0.5:
+            sx, sy = rng.uniform(0.2, 0.8, 2)
+            obstacles.append(Box(x=float(x), y=float(y), yaw=float(rng.uniform(-math.pi, math.pi)),
+                                 size_x=float(sx), size_y=float(sy)))
+        else:
+            obstacles.append(Cylinder(x=float(x), y=float(y), radius=float(rng.uniform(0.1, 0.35))))
+    world = WorldConfig(size_x=size, size_y=size, obstacles=obstacles)
+    return msgspec.structs.replace(Scenario(), world=world, name=f"bench-{seed}")
+
+
+def _pct(values: list[float], q: float) -> float:
+    return float(np.percentile(np.asarray(values), q))
+
+
+MODES = (
+    # (label, heuristic, weight)
+    ("A* optimal (w=1), 2-D+heading", "full", 1.0),
+    ("peer: A* optimal, 2-D only", "distance", 1.0),
+    ("A* w=1.1 (cost <= 1.1 opt)", "full", 1.1),
+    ("peer: A* w=1.1, 2-D only", "distance", 1.1),
+)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="2 maps, 1 plan per mode")
+    ap.add_argument("--maps", type=int, default=10)
+    ap.add_argument("--reps", type=int, default=2, help="plans per map and mode (timing repeats)")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--dijkstra", action="store_true", help="also plain Dijkstra on map 0")
+    args = ap.parse_args(argv)
+    maps, reps = (2, 1) if args.quick else (args.maps, args.reps)
+
+    build_s: list[float] = []
+    times: dict[str, list[float]] = {label: [] for label, _, _ in MODES}
+    exps: dict[str, list[int]] = {label: [] for label, _, _ in MODES}
+    costs: dict[str, list[float]] = {label: [] for label, _, _ in MODES}
+    failures = 0
+    for m in range(maps):
+        sc = random_scenario(args.seed + m)
+        t0 = time.perf_counter()
+        planner = Planner(sc)
+        build_s.append(time.perf_counter() - t0)
+        for label, heuristic, weight in MODES:
+            for _ in range(reps):
+                t0 = time.perf_counter()
+                try:
+                    res = planner.plan(START, GOAL, heuristic=heuristic, weight=weight)
+                except PlanningError as exc:
+                    failures += 1
+                    print(f"map {m} {label}: {exc}")
+                    break
+                times[label].append(time.perf_counter() - t0)
+            else:
+                exps[label].append(res.expansions)
+                costs[label].append(res.cost_s)
+        if args.dijkstra and m == 0:
+            t0 = time.perf_counter()
+            res = planner.plan(START, GOAL, heuristic="zero")
+            dt = time.perf_counter() - t0
+            opt = costs[MODES[0][0]][0]
+            print(f"plain Dijkstra (zero heuristic), map 0: {dt * 1e3:.0f} ms, "
+                  f"{res.expansions} expansions, cost {res.cost_s:.2f} s (A*: {opt:.2f} s); "
+                  f"ratio Dijkstra/A* time x{dt / times[MODES[0][0]][0]:.1f}")
+
+    print(f"{maps} maps x {reps} plans per mode; 10 x 10 m, 30 obstacles, start {START[:2]} -> "
+          f"goal {GOAL[:2]}; {sc.planner.resolution} m cells ({planner.map.nx} x "
+          f"{planner.map.ny}), {sc.planner.headings} headings, "
+          f"{len(planner.lattice.primitives)} primitives")
+    print(f"build (map + lattice + coarse graph), once per scenario: p50 "
+          f"{statistics.median(build_s) * 1e3:.0f} ms")
+    for label, _, _ in MODES:
+        if times[label]:
+            print(f"{label:32s} plan p50 {_pct(times[label], 50) * 1e3:7.1f} ms  "
+                  f"p99 {_pct(times[label], 99) * 1e3:7.1f} ms  expansions p50 "
+                  f"{statistics.median(exps[label]):7.0f}  max {max(exps[label]):7d}  "
+                  f"cost p50 {statistics.median(costs[label]):6.1f} s")
+    for (a, _, _), (b, _, _) in ((MODES[0], MODES[1]), (MODES[2], MODES[3])):
+        if times[a] and times[b]:
+            print(f"ratio [{b}] / [{a}]: time p50 x{_pct(times[b], 50) / _pct(times[a], 50):.2f},"
+                  f" expansions p50 x{statistics.median(exps[b]) / statistics.median(exps[a]):.2f}")
+    if costs[MODES[0][0]] and costs[MODES[2][0]]:
+        excess = max(w / o for w, o in zip(costs[MODES[2][0]], costs[MODES[0][0]], strict=True))
+        print(f"w=1.1 cost / optimal cost: max x{excess:.3f}; failures {failures}")
+    return 0 if failures == 0 else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

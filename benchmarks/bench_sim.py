@@ -1,0 +1,68 @@
+"""Simulator throughput: the world alone vs a full tick with sensor/truth JSON encoding.
+
+    python -m benchmarks.bench_sim [--quick]
+
+Prints simulated seconds per wall second of SimWorld.step (physics, 10 substeps per tick)
+and the per-tick cost when the tick also builds and encodes both Sensors and the Truth
+(common.messages.encode), and the ratio between the two (the peer measured in the same run).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+from common.config import load_scenario
+from common.messages import ComCmd, encode, header
+from common.pair import robot_pose
+from services.simulator.sim import SimWorld
+
+
+def _commands(world: SimWorld) -> dict[int, ComCmd]:
+    """Both robots holding their start poses (one fixed command for the whole run)."""
+    sc = world.scenario
+    c = (sc.world.start.x, sc.world.start.y, sc.world.start.yaw)
+    cmds = {}
+    for r in (1, 2):
+        x, y, yaw = robot_pose(c, sc.model.L, r)
+        cmds[r] = ComCmd(header=header(0.0, 0, "bench", 0), robot=r, com=[x, y],
+                         com_vel=[0.0, 0.0], com_acc=[0.0, 0.0], yaw=yaw)
+    return cmds
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="300 ticks instead of 3000")
+    args = parser.parse_args(argv)
+    n = 300 if args.quick else 3000
+    world = SimWorld(load_scenario())
+    cmds = [_commands(world)]  # commands are built outside the timed loops
+
+    t0 = time.perf_counter()
+    for _ in range(n):
+        world.step(cmds[0])
+    world_only = time.perf_counter() - t0
+
+    world.reset()
+    nbytes = 0
+    t0 = time.perf_counter()
+    for _ in range(n):
+        world.step(cmds[0])
+        for r in (1, 2):
+            s = world.sensors(r)
+            nbytes += len(encode(s)) if s is not None else 0
+        nbytes += len(encode(world.truth()))
+    full = time.perf_counter() - t0
+
+    T = world.T
+    print(f"ticks: {n} (T = {T * 1000:.2f} ms, {world.substeps} physics substeps)")
+    print(f"world alone:            {1e6 * world_only / n:8.1f} us/tick  "
+          f"{n * T / world_only:6.1f} sim s per wall s")
+    print(f"tick + sensors + truth: {1e6 * full / n:8.1f} us/tick  "
+          f"{n * T / full:6.1f} sim s per wall s  ({nbytes / n:.0f} JSON bytes/tick)")
+    print(f"ratio full / world alone: {full / world_only:.2f}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,3 @@
+from services.central_mpc.service import main
+
+raise SystemExit(main())

@@ -1,0 +1,282 @@
+"""The central MPC controller called once per tick by the service (no bus in here).
+
+Per tick (section 6, Fig. 14):
+
+1. θ = heading from robot 1's CoM to robot 2's (the carrying axis, common.pair).
+2. State of each robot: the prediction of the previous solve (the MPC's own model, as in
+   the paper). With ``mpc.measured_feedback`` the measured CoM replaces it every tick.
+   Otherwise a measurement farther than ``mpc.jump_threshold`` from the prediction is a
+   detected position error: the state jumps to the measurement, and with
+   ``mpc.reference_offset`` the already-planned ZMP reference shifts by the error at once.
+3. Mass update: both axis models follow the carried-mass estimate (threshold).
+4. Both axes are solved in the carrying-axis frame: sagittal (coupled through K1, K2, L)
+   and lateral (coupled through K_lateral, L = 0).
+5. Output: each robot's CoM at the next tick (world position, velocity, acceleration) and
+   the plan data of ``MpcPlan``.
+
+Positions are m, world frame unless named ``*_axis``; times are sim time, s.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from common import messages as msg
+from common.config import GaitConfig, ModelConfig, MpcConfig
+from common.pair import from_axis_frame, to_axis_frame, wrap_angle
+from services.central_mpc.axis_mpc import AxisMpc
+from services.central_mpc.qp import AxisSolution, MpcSolveError
+from services.central_mpc.zmp_reference import (
+    ReferenceOffset,
+    support_interval_at,
+    zmp_reference,
+)
+
+Array = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class ComCommand:
+    """CoM command of one robot for the next tick, world frame."""
+
+    robot: int
+    com: Array
+    """x, y, m."""
+    com_vel: Array
+    """m/s."""
+    com_acc: Array
+    """m/s²."""
+    yaw: float
+    """Torso heading to hold, rad (robot 1 faces θ, robot 2 faces θ + π)."""
+    safe_stop: bool = False
+
+    def to_message(self, header: msg.Header) -> msg.ComCmd:
+        return msg.ComCmd(header=header, robot=self.robot, com=self.com.tolist(),
+                          com_vel=self.com_vel.tolist(), com_acc=self.com_acc.tolist(),
+                          yaw=self.yaw, safe_stop=self.safe_stop)
+
+
+@dataclass(frozen=True)
+class PlanData:
+    """The horizon of one tick along the carrying axis (what ``MpcPlan`` carries)."""
+
+    com_pred: Array
+    """2×N predicted CoM along the axis, robot 1 then 2, m (axis frame, world origin)."""
+    zmp_pred: Array
+    """2×N predicted ZMP, m."""
+    zmp_ref: Array
+    """2×N ZMP reference, m."""
+    delta_xc: float
+    """Δx_c = x_c2 − x_c1 − L now, m."""
+    solve_time_s: float
+    """Both axes, s."""
+    status: str
+    mass: float
+    """Carried mass the model uses, kg."""
+    theta: float
+    """Carrying-axis heading, rad."""
+    safe_stop: bool = False
+    lateral: AxisSolution | None = None
+    sagittal: AxisSolution | None = None
+
+    def to_message(self, header: msg.Header) -> msg.MpcPlan:
+        return msg.MpcPlan(header=header, com_pred=self.com_pred.tolist(),
+                           zmp_pred=self.zmp_pred.tolist(), zmp_ref=self.zmp_ref.tolist(),
+                           delta_xc=float(self.delta_xc), solve_time_s=self.solve_time_s,
+                           status=self.status, mass=self.mass, safe_stop=self.safe_stop)
+
+
+@dataclass(frozen=True)
+class ControlOutput:
+    commands: tuple[ComCommand, ComCommand]
+    plan: PlanData
+
+
+@dataclass
+class _RobotState:
+    pos: Array
+    vel: Array
+    acc: Array
+
+
+def _yaws(theta: float) -> tuple[float, float]:
+    return wrap_angle(theta), wrap_angle(theta + math.pi)
+
+
+class CentralMpc:
+    """Both axes of the central MPC, with state prediction, reference offset and mass update."""
+
+    def __init__(
+        self, model_cfg: ModelConfig, mpc_cfg: MpcConfig, gait_cfg: GaitConfig | None = None,
+        *, always_qp: bool = False,
+    ) -> None:
+        self.model_cfg = model_cfg
+        self.cfg = mpc_cfg
+        self.gait = gait_cfg or GaitConfig()
+        self.sagittal = AxisMpc(model_cfg, mpc_cfg, "sagittal", always_qp=always_qp)
+        self.lateral = AxisMpc(model_cfg, mpc_cfg, "lateral", always_qp=always_qp)
+        self.N = self.sagittal.N
+        self.T = model_cfg.T
+        self.offsets = (ReferenceOffset(), ReferenceOffset())
+        self._state: list[_RobotState] | None = None
+        self.detected_errors: list[tuple[float, int, Array]] = []
+        """(sim time, robot, error m world) of every detected position error."""
+
+    def reset(self) -> None:
+        """Forget the predicted state and the reference offsets (next step starts afresh)."""
+        self._state = None
+        self.offsets = (ReferenceOffset(), ReferenceOffset())
+
+    # -- state -------------------------------------------------------------------------------
+
+    def _update_state(
+        self, measured: Sequence[Array], measured_vel: Sequence[Array | None], t: float
+    ) -> list[_RobotState]:
+        if self._state is None:
+            self._state = [
+                _RobotState(m.copy(), np.zeros(2) if v is None else v.copy(), np.zeros(2))
+                for m, v in zip(measured, measured_vel, strict=True)
+            ]
+            return self._state
+        for i, (m, v) in enumerate(zip(measured, measured_vel, strict=True)):
+            s = self._state[i]
+            if self.cfg.measured_feedback:
+                s.pos = m.copy()
+                if v is not None:
+                    s.vel = v.copy()
+                continue
+            err = m - s.pos
+            if float(np.hypot(*err)) > self.cfg.jump_threshold:
+                s.pos = m.copy()  # the error enters the state at once (section 8.1.2)
+                self.detected_errors.append((t, i + 1, err.copy()))
+                if self.cfg.reference_offset:
+                    self.offsets[i].add(err, t, self.cfg.horizon_s)
+        return self._state
+
+    # -- tick ----------------------------------------------------------------------------------
+
+    def step(
+        self,
+        com1: npt.ArrayLike,
+        com2: npt.ArrayLike,
+        footsteps1: Sequence[msg.Footstep],
+        footsteps2: Sequence[msg.Footstep],
+        mass: float,
+        t: float,
+        com_vel1: npt.ArrayLike | None = None,
+        com_vel2: npt.ArrayLike | None = None,
+    ) -> ControlOutput:
+        """One tick: CoMs (x, y[, yaw], m, rad, world), footsteps, carried mass (kg), sim time.
+
+        Never raises on a solver failure: the output then holds (``safe_stop``) and
+        ``plan.status`` names the failure.
+        """
+        t_start = time.perf_counter()
+        measured = [np.asarray(com1, dtype=float)[:2], np.asarray(com2, dtype=float)[:2]]
+        vels = [None if v is None else np.asarray(v, dtype=float)[:2] for v in (com_vel1, com_vel2)]
+        d = measured[1] - measured[0]
+        theta = math.atan2(d[1], d[0])
+        states = self._update_state(measured, vels, t)
+        self.sagittal.set_mass(mass)
+        self.lateral.set_mass(mass)
+
+        # state in the carrying-axis frame: rows robot, columns (along, lateral)
+        P = to_axis_frame(np.array([s.pos for s in states]), theta)
+        V = to_axis_frame(np.array([s.vel for s in states]), theta)
+        Acc = to_axis_frame(np.array([s.acc for s in states]), theta)
+        x_sag = np.array([P[0, 0], V[0, 0], Acc[0, 0], P[1, 0], V[1, 0], Acc[1, 0]])
+        x_lat = np.array([P[0, 1], V[0, 1], Acc[0, 1], P[1, 1], V[1, 1], Acc[1, 1]])
+
+        steps = [self.offsets[0].apply(footsteps1), self.offsets[1].apply(footsteps2)]
+        refs = [to_axis_frame(zmp_reference(s, t, self.T, self.N), theta) for s in steps]
+        ref_sag = np.column_stack([refs[0][:, 0], refs[1][:, 0]])
+        ref_lat = np.column_stack([refs[0][:, 1], refs[1][:, 1]])
+        b_sag = b_lat = None
+        if self.cfg.zmp_constraints:
+            lo = np.zeros((self.N, 2, 2))  # (sample, robot, axis)
+            hi = np.zeros((self.N, 2, 2))
+            for i, s in enumerate(steps):
+                for j in range(self.N):
+                    lo[j, i], hi[j, i] = support_interval_at(
+                        s, t + (j + 1) * self.T, theta, self.gait.foot_length,
+                        self.gait.foot_width)
+            b_sag = (lo[:, :, 0], hi[:, :, 0])
+            b_lat = (lo[:, :, 1], hi[:, :, 1])
+
+        try:
+            sag = self.sagittal.solve(x_sag, ref_sag, b_sag)
+            lat = self.lateral.solve(x_lat, ref_lat, b_lat)
+        except MpcSolveError as exc:
+            return self._hold_output(theta, exc.status, time.perf_counter() - t_start,
+                                     x_sag, ref_sag)
+
+        # next tick's state, back to world
+        nxt_axis = np.array([[sag.X[1, 3 * i + k], lat.X[1, 3 * i + k]] for i in range(2)
+                             for k in range(3)]).reshape(2, 3, 2)  # robot, (p, v, a), axis
+        commands = []
+        yaws = _yaws(theta)
+        for i in range(2):
+            pos, vel, acc = (from_axis_frame(nxt_axis[i, k], theta) for k in range(3))
+            states[i].pos, states[i].vel, states[i].acc = pos, vel, acc
+            commands.append(ComCommand(robot=i + 1, com=pos, com_vel=vel, com_acc=acc,
+                                       yaw=yaws[i]))
+        status = "solved" if sag.status == lat.status == "solved" else (
+            "solved_unconstrained" if sag.status == lat.status else "solved_mixed")
+        plan = PlanData(
+            com_pred=sag.X[1:, [0, 3]].T.copy(),
+            zmp_pred=sag.zmp.T.copy(),
+            zmp_ref=ref_sag.T.copy(),
+            delta_xc=float(self.sagittal.model.delta_xc(x_sag)),
+            solve_time_s=time.perf_counter() - t_start,
+            status=status,
+            mass=self.sagittal.m0,
+            theta=theta,
+            sagittal=sag,
+            lateral=lat,
+        )
+        return ControlOutput(commands=(commands[0], commands[1]), plan=plan)
+
+    def _hold_output(
+        self, theta: float, status: str, elapsed: float, x_sag: Array, ref_sag: Array
+    ) -> ControlOutput:
+        cmds = self.hold(theta)
+        com = np.tile(x_sag[[0, 3]][:, None], (1, self.N))
+        plan = PlanData(com_pred=com, zmp_pred=com.copy(), zmp_ref=ref_sag.T.copy(),
+                        delta_xc=float(self.sagittal.model.delta_xc(x_sag)),
+                        solve_time_s=elapsed, status=status, mass=self.sagittal.m0,
+                        theta=theta, safe_stop=True)
+        return ControlOutput(commands=cmds, plan=plan)
+
+    def hold(
+        self, theta: float | None = None, com1: npt.ArrayLike | None = None,
+        com2: npt.ArrayLike | None = None,
+    ) -> tuple[ComCommand, ComCommand]:
+        """Safe stop: hold each CoM where it is (predicted, else the given one), zero vel/acc."""
+        pos = []
+        for i, given in enumerate((com1, com2)):
+            if self._state is not None:
+                pos.append(self._state[i].pos.copy())
+            elif given is not None:
+                pos.append(np.asarray(given, dtype=float)[:2])
+            else:
+                raise ValueError("hold() before any state: pass the measured CoMs")
+        if theta is None:
+            d = pos[1] - pos[0]
+            theta = math.atan2(d[1], d[0])
+        if self._state is not None:
+            for s in self._state:
+                s.vel = np.zeros(2)
+                s.acc = np.zeros(2)
+        yaws = _yaws(theta)
+        z = np.zeros(2)
+        return tuple(  # type: ignore[return-value]
+            ComCommand(robot=i + 1, com=pos[i], com_vel=z.copy(), com_acc=z.copy(),
+                       yaw=yaws[i], safe_stop=True)
+            for i in range(2)
+        )

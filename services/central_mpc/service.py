@@ -1,0 +1,234 @@
+"""Central MPC service: both robots' states and footsteps in, each robot's CoM command out.
+
+``python -m services.central_mpc [--scenario FILE]``
+
+Tick k starts when ``<root>/sim/clock`` says k. The service then waits (up to
+``sim.lockstep_timeout_s / 2`` of wall time) for ``<root>/robot/{i}/state`` of tick k from
+every live agent — their ``footsteps`` of tick k come first on the same session — solves
+:class:`~services.central_mpc.controller.CentralMpc` and publishes
+``<root>/robot/{1,2}/com_cmd`` and ``<root>/mpc/plan``.
+
+Safe stop (hold the CoM, zero velocity, ``safe_stop`` set): a robot silent for more than
+``mpc.stale_ticks`` ticks, or its agent's liveliness token gone, or a failed solve. The
+reason goes to ``<root>/central_mpc/error`` once per episode; control resumes when the
+inputs return.
+"""
+
+from __future__ import annotations
+
+import argparse
+import threading
+from pathlib import Path
+
+import numpy as np
+
+from common import config as cfg
+from common import messages as m
+from common.runtime import Service
+from services.central_mpc.controller import CentralMpc, ComCommand
+
+
+class MpcService:
+    """Wires :class:`CentralMpc` to the bus, with staleness and liveliness safety."""
+
+    def __init__(self, svc: Service) -> None:
+        self.svc = svc
+        s = svc.scenario
+        self.mpc = self._controller(s)
+        self._cond = threading.Condition()
+        self._clock: m.Clock | None = None
+        self._states: dict[int, m.RobotState] = {}
+        self._footsteps: dict[int, list[m.Footstep]] = {1: [], 2: []}
+        self._alive = {1: False, 2: False}
+        self._last_done = -1
+        self._done_clock: m.Clock | None = None
+        self._stop_reason = ""
+        self._user_stop = False
+        self._rebuild = False
+        keys = svc.keys
+        self.cmd_pubs = {i: svc.publisher(keys.com_cmd(i), m.ComCmd) for i in (1, 2)}
+        self.plan_pub = svc.publisher(keys.mpc_plan, m.MpcPlan)
+        svc.subscribe(keys.clock, m.Clock, self.on_clock)
+        for i in (1, 2):
+            svc.subscribe(keys.state(i), m.RobotState, self.on_state)
+            svc.subscribe(keys.footsteps(i), m.Footsteps, self.on_footsteps)
+        svc.subscribe(keys.stop, m.Stop, self.on_stop)
+        svc.subscribe(keys.resume, m.Resume, self.on_resume)
+        svc.bus.watch_liveliness(keys.alive("*"), self.on_alive)
+
+    @staticmethod
+    def _controller(s: cfg.Scenario) -> CentralMpc:
+        return CentralMpc(s.model, s.mpc, s.gait)
+
+    # -- inputs (zenoh threads) --------------------------------------------------------------
+
+    def on_clock(self, _key: str, clock: m.Clock) -> None:
+        with self._cond:
+            self._clock = clock
+            self._cond.notify_all()
+
+    def on_state(self, key: str, state: m.RobotState) -> None:
+        if key != self.svc.keys.state(state.robot):
+            raise ValueError(f"state of robot {state.robot} published on {key}")
+        with self._cond:
+            self._states[state.robot] = state
+            self._cond.notify_all()
+
+    def on_footsteps(self, key: str, steps: m.Footsteps) -> None:
+        if key != self.svc.keys.footsteps(steps.robot):
+            raise ValueError(f"footsteps of robot {steps.robot} published on {key}")
+        with self._cond:
+            self._footsteps[steps.robot] = list(steps.steps)
+
+    def on_alive(self, key: str, alive: bool) -> None:
+        name = key.rsplit("/", 1)[-1]
+        if name not in ("robot_agent.1", "robot_agent.2"):
+            return
+        robot = int(name[-1])
+        with self._cond:
+            self._alive[robot] = alive
+            self._cond.notify_all()
+        self.svc.log.info("agent liveliness", robot=robot, alive=alive)
+
+    def on_stop(self, _key: str, stop: m.Stop) -> None:
+        self._user_stop = True
+        self.svc.log.info("stop command", reason=stop.reason)
+
+    def on_resume(self, _key: str, _resume: m.Resume) -> None:
+        self._user_stop = False
+
+    def on_param(self, _name: str, _value: object) -> None:
+        self._rebuild = True  # applied between ticks, on the control thread
+
+    # -- control loop (main thread) ----------------------------------------------------------
+
+    def _ready(self, tick: int, sensing: list[bool]) -> bool:
+        """Every state of ``tick`` that will come is in (live agents whose sensors were sent)."""
+        return all(
+            not self._alive[i]
+            or not sensing[i - 1]
+            or (i in self._states and self._states[i].header.tick >= tick)
+            for i in (1, 2)
+        )
+
+    def run(self) -> None:
+        timeout = self.svc.scenario.sim.lockstep_timeout_s / 2
+        while self.svc.running:
+            with self._cond:
+                if not self._cond.wait_for(
+                    lambda: self._clock is not None and self._clock is not self._done_clock,
+                    timeout=0.2,
+                ):
+                    continue
+                clock = self._clock
+                assert clock is not None
+                self._done_clock = clock
+                tick = clock.header.tick
+                if tick <= self._last_done:  # the simulator was reset
+                    self.svc.log.info("simulator reset", tick=tick)
+                    self._last_done = tick - 1
+                    self._states.clear()
+                    self.mpc = self._controller(self.svc.scenario)
+                self._cond.wait_for(
+                    lambda: self._ready(tick, clock.sensing) or not self.svc.running, timeout
+                )
+                states = dict(self._states)
+                footsteps = {i: list(v) for i, v in self._footsteps.items()}
+                alive = dict(self._alive)
+            self._last_done = tick
+            self.svc.set_time(clock.header.stamp, tick)
+            if self._rebuild:
+                self._rebuild = False
+                self.mpc = self._controller(self.svc.scenario)
+            self.control(clock.header.stamp, tick, states, footsteps, alive)
+
+    def control(
+        self,
+        stamp: float,
+        tick: int,
+        states: dict[int, m.RobotState],
+        footsteps: dict[int, list[m.Footstep]],
+        alive: dict[int, bool],
+    ) -> None:
+        reason = self._unsafe(tick, states, alive)
+        if reason is None and not self._user_stop:
+            s1, s2 = states[1], states[2]
+            mass = s1.mass_share + s2.mass_share
+            out = self.mpc.step(
+                s1.com, s2.com, footsteps[1], footsteps[2], mass, stamp, s1.com_vel, s2.com_vel
+            )
+            if out.plan.safe_stop:
+                reason = f"solver failed: {out.plan.status}"
+            else:
+                self._publish(stamp, tick, out.commands)
+                self.plan_pub.put(out.plan.to_message(self.plan_pub.header(stamp, tick)))
+                if self._stop_reason:
+                    self.svc.log.info("control resumed", after=self._stop_reason)
+                    self._stop_reason = ""
+                self.svc.counters["solves"] += 1
+                return
+        reason = reason or "stop command"
+        self._safe_stop(stamp, tick, states, reason)
+
+    def _unsafe(self, tick: int, states: dict[int, m.RobotState], alive: dict[int, bool]) -> str | None:
+        for i in (1, 2):
+            if not alive[i]:
+                return f"robot_agent.{i} liveliness lost"
+            if i not in states:
+                return f"no state from robot {i} yet"
+            silent = tick - states[i].header.tick
+            if silent > self.svc.scenario.mpc.stale_ticks:
+                return f"robot {i} silent for {silent} ticks"
+        return None
+
+    def _safe_stop(
+        self, stamp: float, tick: int, states: dict[int, m.RobotState], reason: str
+    ) -> None:
+        com = {i: states[i].com[:2] if i in states else None for i in (1, 2)}
+        try:
+            commands = self.mpc.hold(None, com[1], com[2])
+        except ValueError:
+            return  # nothing known yet: nothing to hold
+        self._publish(stamp, tick, commands)
+        self.svc.counters["safe_stop_ticks"] += 1
+        if reason != self._stop_reason:
+            self._stop_reason = reason
+            self.svc.reject(self.svc.keys.state(1 if "1" in reason else 2), b"", f"safe stop: {reason}")
+        self.mpc.reset()
+
+    def _publish(self, stamp: float, tick: int, commands: tuple[ComCommand, ComCommand]) -> None:
+        for cmd in commands:
+            pub = self.cmd_pubs[cmd.robot]
+            msg = cmd.to_message(pub.header(stamp, tick))
+            if not np.all(np.isfinite(msg.com + msg.com_vel + msg.com_acc)):
+                raise ValueError(f"non-finite CoM command for robot {cmd.robot}")
+            pub.put(msg)
+
+
+def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.ArgumentParser:
+    parser = parser or argparse.ArgumentParser(prog="tandem mpc", description=__doc__)
+    parser.add_argument("--scenario", type=Path, help="scenario file (default: scenarios/default.toml)")
+    return parser
+
+
+def run(args: argparse.Namespace) -> int:
+    scenario = cfg.load_scenario(args.scenario)
+    service: MpcService | None = None
+
+    def on_param(name: str, value: object) -> None:
+        if service is not None:
+            service.on_param(name, value)
+
+    with Service("central_mpc", scenario, on_param=on_param) as svc:
+        service = MpcService(svc)
+        svc.start()
+        service.run()
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run(build_parser().parse_args(argv))
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

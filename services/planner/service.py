@@ -1,0 +1,159 @@
+"""Planner service: a goal in, the global path and both robots' nominal footsteps out.
+
+``python -m services.planner [--scenario FILE]``
+
+- ``<root>/cmd/goal`` (:class:`~common.messages.Goal`, typed by a person with the zenoh CLI):
+  plan from the pair's current estimated pose (the agents' ``state``; the scenario's start
+  until they speak) and publish ``<root>/planner/path`` and ``<root>/planner/footsteps``.
+- ``<root>/planner/plan`` (queryable): a path for the goal in the payload
+  (:class:`~common.messages.PlanRequest`) or the selector (``?x=2;y=1;yaw=0``); nothing is
+  published. Refusals are error replies.
+- Every refusal (goal outside the map, goal or start in collision, no path, malformed goal)
+  is also answered on ``<root>/planner/error`` with the reason; the service keeps serving.
+"""
+
+from __future__ import annotations
+
+import argparse
+import threading
+from pathlib import Path
+
+import msgspec
+import zenoh
+
+from common import config as cfg
+from common import messages as m
+from common.pair import center_pose
+from common.runtime import Service
+from services.planner.errors import PlanningError
+from services.planner.footsteps import plan_footsteps, planner_footsteps_message
+from services.planner.search import Planner, PlanResult
+
+
+class PlannerService:
+    """Wires :class:`~services.planner.search.Planner` to the bus."""
+
+    def __init__(self, svc: Service) -> None:
+        self.svc = svc
+        self.planner = Planner(svc.scenario)
+        start = svc.scenario.world.start
+        self._estimates: dict[int, tuple[float, float, float]] = {}
+        self._start_default = (start.x, start.y, start.yaw)
+        self._clock = (0.0, 0)
+        self._lock = threading.Lock()
+        keys = svc.keys
+        self.path_pub = svc.publisher(keys.planner_path, m.Path)
+        self.steps_pub = svc.publisher(keys.planner_footsteps, m.PlannerFootsteps)
+        svc.subscribe(keys.goal, m.Goal, self.on_goal)
+        svc.subscribe(keys.clock, m.Clock, self.on_clock)
+        for robot in (1, 2):
+            svc.subscribe(keys.state(robot), m.RobotState, self.on_state)
+        svc.bus.queryable(keys.planner_plan, self.on_plan_query)
+
+    # -- inputs ------------------------------------------------------------------------------
+
+    def on_clock(self, _key: str, clock: m.Clock) -> None:
+        self._clock = (clock.header.stamp, clock.header.tick)
+        self.svc.set_time(*self._clock)
+
+    def on_state(self, _key: str, state: m.RobotState) -> None:
+        with self._lock:
+            self._estimates[state.robot] = (state.com[0], state.com[1], state.com[2])
+
+    def current_start(self) -> tuple[float, float, float]:
+        """The object centre from both agents' estimates, else the scenario's start."""
+        with self._lock:
+            if len(self._estimates) == 2:
+                return center_pose(self._estimates[1], self._estimates[2])
+        return self._start_default
+
+    # -- planning ----------------------------------------------------------------------------
+
+    def plan(
+        self, goal: m.Goal | m.PlanRequest, start: tuple[float, float, float] | None = None
+    ) -> tuple[PlanResult, tuple[list[m.Footstep], list[m.Footstep]]]:
+        """Path and footsteps, or a :class:`PlanningError` with the reason."""
+        start = start or self.current_start()
+        result = self.planner.plan(start, (goal.x, goal.y, goal.yaw))
+        return result, plan_footsteps(result.poses, self.svc.scenario, self.planner.map)
+
+    def path_message(self, result: PlanResult, goal: m.Goal, header: m.Header) -> m.Path:
+        return m.Path(
+            header=header,
+            poses=[list(p) for p in result.poses],
+            cost_s=result.cost_s,
+            expansions=result.expansions,
+            goal=goal,
+        )
+
+    def on_goal(self, key: str, goal: m.Goal) -> None:
+        result, (steps1, steps2) = self.plan(goal)  # PlanningError → error on …/error
+        stamp, tick = self._clock
+        self.path_pub.put(self.path_message(result, goal, self.path_pub.header(stamp, tick)))
+        self.steps_pub.put(
+            planner_footsteps_message(steps1, steps2, self.steps_pub.header(stamp, tick))
+        )
+        self.svc.counters["plans"] += 1
+        self.svc.log.info(
+            "planned",
+            goal=f"{goal.x:.3f},{goal.y:.3f},{goal.yaw:.3f}",
+            cost_s=round(result.cost_s, 2),
+            expansions=result.expansions,
+            steps=len(steps1),
+        )
+
+    def on_plan_query(self, query: zenoh.Query) -> None:
+        key = str(query.key_expr)
+        try:
+            request = self._request_of(query)
+            start = tuple(request.start) if request.start is not None else None
+            result, _ = self.plan(request, start)  # type: ignore[arg-type]
+        except (m.DecodeError, PlanningError, ValueError) as exc:
+            payload = query.payload.to_bytes() if query.payload is not None else b""
+            self.svc.reject(key, payload or str(query.selector).encode(), str(exc))
+            query.reply_err(str(exc).encode())
+            return
+        goal = m.Goal(x=request.x, y=request.y, yaw=request.yaw)
+        stamp, tick = self._clock
+        reply = self.path_message(result, goal, self.path_pub.header(stamp, tick))
+        query.reply(key, m.encode(reply))
+
+    @staticmethod
+    def _request_of(query: zenoh.Query) -> m.PlanRequest:
+        if query.payload is not None and query.payload.to_bytes():
+            return m.decode(query.payload.to_bytes(), m.PlanRequest)
+        params = dict(query.parameters)
+        if not params:
+            raise ValueError("no goal: give a PlanRequest payload or ?x=..;y=..;yaw=..")
+        try:
+            values = {k: float(v) for k, v in params.items()}
+        except ValueError:
+            raise ValueError(f"selector parameters must be numbers: {params}") from None
+        try:
+            return msgspec.convert(values, m.PlanRequest)
+        except msgspec.ValidationError as exc:
+            raise ValueError(f"invalid plan request: {exc}") from None
+
+
+def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.ArgumentParser:
+    parser = parser or argparse.ArgumentParser(prog="tandem planner", description=__doc__)
+    parser.add_argument("--scenario", type=Path, help="scenario file (default: scenarios/default.toml)")
+    return parser
+
+
+def run(args: argparse.Namespace) -> int:
+    scenario = cfg.load_scenario(args.scenario)
+    with Service("planner", scenario) as svc:
+        PlannerService(svc)
+        svc.start()
+        while svc.running:
+            svc.wait(0.5)
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run(build_parser().parse_args(argv))
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

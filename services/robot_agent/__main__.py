@@ -1,0 +1,3 @@
+from services.robot_agent.service import main
+
+raise SystemExit(main())

@@ -1,0 +1,234 @@
+"""One robot agent: sensors + partner state + nominal footsteps → state, footsteps, arm command.
+
+Plain class, no bus: the service calls :meth:`RobotAgent.step` once per control tick with
+its own ``Sensors`` (never the simulator's truth) and the partner's latest ``RobotState``
+(or None). Per tick (DESIGN.md, step 2):
+
+1. hand poses by forward kinematics (eqs. 21-24) and the table pose in the torso frame;
+2. external hand force from the servo errors (eqs. 26-28) → Kalman filter; mass share (29);
+3. relative pose through the table (eq. 22) with the partner's published table pose →
+   RP_err → synchronization FSM (Fig. 7);
+4. footstep schedule with the FSM's modification (section 7);
+5. arm compliance (Fig. 15) → joint targets.
+
+Partner silent (no state, no table pose, or older than ``fsm.partner_timeout_ticks``):
+stop walking at the next landing, hold the arms, say why; resume when it is back.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from common.config import Scenario
+from common.messages import (
+    ArmCmd,
+    Footstep,
+    Footsteps,
+    RobotState,
+    Sensors,
+    header,
+)
+from common.robot_model import NOMINAL_Q, servo_gains
+from common.world_map import WorldMap
+from services.robot_agent.compliance import ArmCompliance, q_reference
+from services.robot_agent.force import ForceObserver, hand_force_least_squares, motor_torques
+from services.robot_agent.fsm import SyncFsm
+from services.robot_agent.kinematics import (
+    ArmModel,
+    GripGeometry,
+    hand_errors,
+    hands_midpoint,
+    object_pose,
+    relative_pose,
+    rotation_angle,
+    rp_error,
+)
+from services.robot_agent.mass import MassEstimator
+from services.robot_agent.schedule import FootCollision, FootstepSchedule
+
+Vector = npt.NDArray[np.float64]
+
+MAX_STD = 1e3
+"""Reported in place of an infinite std (the bus rejects non-finite numbers), kg."""
+
+
+@dataclass
+class AgentOutput:
+    """What the service publishes for one tick."""
+
+    state: RobotState
+    footsteps: Footsteps
+    arm_cmd: ArmCmd
+
+
+def map_collision(world_map: WorldMap, foot_length: float, foot_width: float) -> FootCollision:
+    """Adapter: the scenario map's oriented-rectangle query for one foot (common.world_map)."""
+
+    def collides(x: float, y: float, yaw: float) -> bool:
+        return world_map.foot_collides(x, y, yaw, foot_length, foot_width)
+
+    return collides
+
+
+class RobotAgent:
+    """The numerical core of ``robot_agent --robot i``."""
+
+    def __init__(
+        self,
+        robot: int,
+        scenario: Scenario,
+        arm: ArmModel | None = None,
+        collides: FootCollision | None = None,
+    ) -> None:
+        """``collides`` checks a foot footprint (default: the scenario's map, common.world_map)."""
+        self.robot = robot
+        self.scenario = scenario
+        self.sender = f"robot_agent.{robot}"
+        self.dt = scenario.model.T
+        self.arm = arm or ArmModel.from_mjcf()
+        gains = servo_gains(scenario.arm)
+        self.kp = np.array([gains[n].kp for n in self.arm.joint_names])
+        self.q_ref = q_reference(self.arm, NOMINAL_Q)
+        if collides is None:
+            gait = scenario.gait
+            collides = map_collision(
+                WorldMap.from_scenario(scenario), gait.foot_length, gait.foot_width
+            )
+        self.grip = GripGeometry(table_length=scenario.world.table.length, robot=robot)
+        self.observer = ForceObserver(scenario.estimator, self.dt)
+        self.mass = MassEstimator(
+            g=scenario.model.g, dt=self.dt, time_constant=scenario.estimator.mass_time_constant
+        )
+        self.fsm = SyncFsm(scenario.fsm)
+        self.schedule = FootstepSchedule(robot, scenario.fsm, self.dt, collides=collides)
+        self.compliance = ArmCompliance(self.arm, scenario.arm, self.kp, self.dt, self.q_ref)
+        self._hand_ref = hands_midpoint(*self.compliance.hand_refs)
+        self._stop_reason = ""
+        self._rp = (0.0, 0.0)
+        self._relative = (0.0, 0.0, 0.0)
+        self._last_odom: tuple[float, Vector] | None = None
+        self._com_vel = np.zeros(2)
+
+    # -- commands ------------------------------------------------------------------------
+
+    def set_footsteps(self, steps: Sequence[Footstep], stamp: float) -> None:
+        """Nominal footsteps of this robot (times from path start), planner stamp (s)."""
+        self.schedule.load(steps, stamp)
+        self.fsm.reset()
+
+    def stop(self, reason: str = "stop command") -> None:
+        self._stop_reason = reason
+
+    def resume(self) -> None:
+        self._stop_reason = ""
+
+    def update_config(self, scenario: Scenario) -> None:
+        """Run-time parameters (common.config.RUNTIME_PARAMS['robot_agent'])."""
+        self.scenario = scenario
+        self.compliance.cfg = scenario.arm
+        self.fsm.cfg = scenario.fsm
+        self.schedule.cfg = scenario.fsm
+
+    # -- tick ----------------------------------------------------------------------------
+
+    def _partner_silent(self, sensors: Sensors, partner: RobotState | None) -> str:
+        if partner is None:
+            return "partner silent"
+        if partner.object_pose is None:
+            return "partner has no table pose"
+        if sensors.header.tick - partner.header.tick > self.scenario.fsm.partner_timeout_ticks:
+            return f"partner silent since tick {partner.header.tick}"
+        return ""
+
+    def step(self, sensors: Sensors, partner: RobotState | None) -> AgentOutput:
+        """One control tick (see the module docstring)."""
+        t, tick = sensors.header.stamp, sensors.header.tick
+        q = self.arm.q_from_dict(sensors.joint_positions, default=self.q_ref)
+        q_err = self.arm.q_from_dict(sensors.motor_position_errors)
+
+        # 1. kinematics, eqs. 21, 23, 24.
+        T_hl, T_hr = self.arm.hand_poses(q)
+        table = object_pose(T_hl, T_hr, self.grip)
+        R_e, P_e = hand_errors(hands_midpoint(T_hl, T_hr), self._hand_ref)
+
+        # 2. force (eqs. 26-28 + Kalman) and mass share (eq. 29).
+        J_l, J_r = self.arm.hand_jacobians(q)
+        forces = hand_force_least_squares(
+            motor_torques(q_err, self.kp), self.arm.gravity(q), J_l, J_r,
+            self.scenario.estimator.force_regularization,
+        )
+        self.observer.update(forces)
+        hand_force = self.observer.output()
+        self.mass.update(float(self.observer.total[2]), float(self.observer.total_variance[2]))
+
+        # 3. relative pose (eq. 22) and the FSM.
+        silent = self._partner_silent(sensors, partner)
+        if not silent:
+            assert partner is not None and partner.object_pose is not None
+            other = tuple(partner.object_pose)
+            self._relative = relative_pose(table, other)  # type: ignore[arg-type]
+            self._rp = rp_error(self.robot, table, other, self.scenario.model.L)  # type: ignore[arg-type]
+            self.fsm.update(self._rp[0])
+
+        # 4. footsteps.
+        reason = self._stop_reason or silent
+        if reason:
+            self.schedule.hold(reason)
+        elif self.schedule.holding:
+            self.schedule.resume()
+        self.schedule.advance(t, self.fsm.state)
+
+        # 5. arms.
+        if silent:
+            self.compliance.hold()
+        else:
+            self.compliance.release()
+        self.compliance.update(q, q_err, self.observer.x, float(hand_force[0]))
+
+        com, vel = self._odometry(t, sensors.odometry)
+        hdr = header(t, tick, self.sender, 0)
+        state = RobotState(
+            header=hdr,
+            robot=self.robot,
+            com=com,
+            com_vel=vel,
+            rp_error=[self._rp[0], self._rp[1]],
+            relative_pose=list(self._relative),
+            hand_position_error=[float(v) for v in P_e],
+            hand_orientation_error=rotation_angle(R_e),
+            hand_force=[float(v) for v in hand_force],
+            mass_share=self.mass.share,
+            mass_share_std=min(self.mass.std, MAX_STD),
+            fsm_state=self.fsm.state,
+            walking=self.schedule.walking,
+            reason=reason,
+            object_pose=list(table),
+        )
+        steps = Footsteps(
+            header=hdr,
+            robot=self.robot,
+            steps=self.schedule.footsteps(),
+            fsm_state=self.fsm.state,
+            modified=self.schedule.modified,
+        )
+        arm_cmd = ArmCmd(
+            header=hdr, robot=self.robot, joint_targets=self.compliance.joint_targets()
+        )
+        return AgentOutput(state=state, footsteps=steps, arm_cmd=arm_cmd)
+
+    def _odometry(self, t: float, odom: Sequence[float]) -> tuple[list[float], list[float]]:
+        """CoM estimate = torso odometry (x, y, yaw); velocity by a low-passed difference."""
+        xy = np.array(odom[:2], dtype=float)
+        if self._last_odom is not None and t > self._last_odom[0]:
+            raw = (xy - self._last_odom[1]) / (t - self._last_odom[0])
+            # Low-passed: the odometry noise would dominate a raw difference.
+            a = self.dt / (self.scenario.estimator.velocity_time_constant + self.dt)
+            self._com_vel += a * (raw - self._com_vel)
+        self._last_odom = (t, xy)
+        yaw = math.atan2(math.sin(odom[2]), math.cos(odom[2]))
+        return [float(xy[0]), float(xy[1]), yaw], [float(v) for v in self._com_vel]

@@ -1,0 +1,194 @@
+"""Arm compliance controller (section 8.2.1, Fig. 15).
+
+Along the carrying axis (torso x), the hands' target is offset from the reference by
+
+    Δx^h = Kp2 · ℓ · Kp1 · dz(q_e − q_e⁰ − q_e^ref)  +  K_ff · dz(F̂_x)
+
+- feedback (main loop): q_e is the shoulder-pitch motor position error (mean of both arms,
+  rad, eq. 28). q_e⁰ is the error the model predicts without a horizontal hand force
+  (gravity g(q), eq. 26, plus the estimated vertical table load through Jᵀ, eq. 27), so the
+  loop reacts to F_x and not to the payload; the paper's hand-tuned q_e^ref is the config
+  offset on top. Kp1 turns the error into a shoulder displacement (rad); ℓ (m/rad, the
+  shoulder-pitch lever to the grip point, from the Jacobian) and Kp2 turn it into a hand
+  displacement;
+- feedforward: the observer's total external force F̂_x (N) through K_ff (m/N);
+- dz(·) are the deadbands of both signals (``q_e_threshold``, ``force_threshold``): inside
+  them the value is taken as 0.
+
+The offset is clipped to ±``hand_range``, low-passed (``time_constant``) and turned into
+joint targets by a damped least-squares IK on each 4-joint arm that puts the grip point at
+reference + offset with the hand link kept at its reference pitch: the hands move in a plane
+parallel to the floor, as in the paper. The steady-state compliance is therefore
+c = K_ff + Kp2·Kp1·ℓ²/(2 K_sp) (m/N, K_sp the shoulder-pitch servo gain, each arm
+carrying half of F_x): see
+:meth:`ArmCompliance.static_compliance`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+import pinocchio as pin
+
+from common.config import ArmConfig
+from services.robot_agent.force import deadband
+from services.robot_agent.kinematics import ArmModel
+
+Vector = npt.NDArray[np.float64]
+
+_TASK_ROWS = (0, 1, 2, 4)
+"""Rows of a 6×nq hand Jacobian the IK controls: linear xyz and the pitch (about y)."""
+
+
+def solve_arm_ik(
+    arm: ArmModel,
+    q_init: Vector,
+    targets: tuple[pin.SE3, pin.SE3],
+    iterations: int,
+    damping: float = 1e-6,
+    tolerance: float = 1e-7,
+) -> Vector:
+    """Joint positions (rad) putting each hand at its target position and pitch.
+
+    Damped least squares (Gauss-Newton), both arms at once (their joints are disjoint);
+    targets are hand poses in the torso frame; stops early once every task error is below
+    ``tolerance`` (m, rad). Roll/yaw of the hand are left free: a 4-joint
+    arm cannot hold a full 6-D pose, the position and the pitch are what keep the grip
+    points in a horizontal plane.
+    """
+    q = np.array(q_init, dtype=float)
+    rows = list(_TASK_ROWS)
+    for _ in range(iterations):
+        poses = arm.hand_poses(q)
+        errs = []
+        for pose, target in zip(poses, targets, strict=True):
+            err = np.empty(4)
+            err[:3] = target.translation - pose.translation
+            err[3] = pin.log3(target.rotation @ pose.rotation.T)[1]
+            errs.append(err)
+        if max(float(np.abs(e).max()) for e in errs) < tolerance:
+            break  # warm-started: usually converged after one or two iterations
+        jacs = arm.hand_jacobians(q)
+        for side, (err, J) in enumerate(zip(errs, jacs, strict=True)):
+            cols = list(arm.arm_joints[side])
+            Js = J[np.ix_(rows, cols)]
+            dq = Js.T @ np.linalg.solve(Js @ Js.T + damping * np.eye(4), err)
+            q[cols] += dq
+        lo, hi = arm.model.lowerPositionLimit, arm.model.upperPositionLimit
+        q = np.clip(q, lo, hi)
+    return q
+
+
+@dataclass
+class ArmCompliance:
+    """Fig. 15 controller for one robot; :meth:`update` every tick → arm joint targets."""
+
+    arm: ArmModel
+    cfg: ArmConfig
+    kp: Vector
+    """Servo gain K of eq. 28 per joint (q order), N·m/rad (common.robot_model.servo_gains)."""
+    dt: float
+    """Control period T, s."""
+    q_ref: Vector
+    """Reference arm posture (the carrying posture), rad."""
+    offset: float = 0.0
+    """Current hand offset along the torso x axis, m (positive: hands forward)."""
+    held: bool = False
+    """Holding: targets frozen where they are (partner silent)."""
+    hand_refs: tuple[pin.SE3, pin.SE3] = field(init=False)
+    """Reference hand poses T_r^{h,ref} (left, right), torso frame."""
+    q_target: Vector = field(init=False)
+    _sp: tuple[int, int] = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.hand_refs = tuple(p.copy() for p in self.arm.hand_poses(self.q_ref))  # type: ignore[assignment]
+        self.q_target = np.array(self.q_ref, dtype=float)
+        names = self.arm.joint_names
+        self._sp = (names.index("l_shoulder_pitch"), names.index("r_shoulder_pitch"))
+
+    # -- the two signals of Fig. 15 ------------------------------------------------------
+
+    def shoulder_lever(self, q: Vector) -> float:
+        """ℓ: grip-point motion along x per unit *decrease* of shoulder pitch, m/rad (mean)."""
+        jl, jr = self.arm.hand_jacobians(q)
+        return float(-0.5 * (jl[0, self._sp[0]] + jr[0, self._sp[1]]))
+
+    def shoulder_error_without_fx(self, q: Vector, hand_forces: Vector) -> float:
+        """q_e⁰: shoulder-pitch error the model predicts with F_x = 0, rad (eqs. 26-28).
+
+        τ_m = g(q) − Jᵀ F_ext (static arm), with the estimated hand forces minus their x part.
+        """
+        self.arm.forward(q)
+        jl, jr = self.arm.hand_jacobians(q)
+        f = np.array(hand_forces, dtype=float).reshape(2, 3)
+        f[:, 0] = 0.0
+        tau = self.arm.gravity(q) - jl[:3].T @ f[0] - jr[:3].T @ f[1]
+        return float(np.mean([tau[i] / self.kp[i] for i in self._sp]))
+
+    def static_compliance(self, q: Vector | None = None) -> float:
+        """Steady-state hand yield per N of total F_x, m/N (inside the range, outside deadbands).
+
+        Each shoulder sees the half of F_x its hand carries, hence the factor 2.
+        """
+        q = self.q_ref if q is None else q
+        lever = self.shoulder_lever(q)
+        k_sp = float(np.mean([self.kp[i] for i in self._sp]))
+        return self.cfg.K_ff + self.cfg.Kp2 * self.cfg.Kp1 * lever**2 / (2.0 * k_sp)
+
+    # -- tick ----------------------------------------------------------------------------
+
+    def target_offset(
+        self, q: Vector, position_errors: Vector, hand_forces: Vector, force_x: float
+    ) -> float:
+        """Δx^h of Fig. 15 (m) before the clip and the lag."""
+        q_e = float(np.mean([position_errors[i] for i in self._sp]))
+        e = q_e - self.shoulder_error_without_fx(q, hand_forces) - self.cfg.q_e_ref
+        e = float(deadband(np.array(e), self.cfg.q_e_threshold))
+        fx = float(deadband(np.array(force_x), self.cfg.force_threshold))
+        feedback = self.cfg.Kp2 * self.shoulder_lever(q) * self.cfg.Kp1 * e
+        return feedback + self.cfg.K_ff * fx
+
+    def update(
+        self, q: Vector, position_errors: Vector, hand_forces: Vector, force_x: float
+    ) -> Vector:
+        """Arm joint targets (rad, q order) for this tick.
+
+        ``q``: measured joints, rad; ``position_errors``: q_d − q per joint, rad;
+        ``hand_forces``: observer's left+right external forces (6), N; ``force_x``: the
+        observer's total F_x after its deadband, N. All in the torso frame.
+        """
+        if self.held:
+            return self.q_target
+        if not self.cfg.enabled:
+            target = 0.0
+        else:
+            target = self.target_offset(q, position_errors, hand_forces, force_x)
+        target = float(np.clip(target, -self.cfg.hand_range, self.cfg.hand_range))
+        a = self.dt / (self.cfg.time_constant + self.dt)
+        self.offset += a * (target - self.offset)
+        self.q_target = solve_arm_ik(
+            self.arm, self.q_target, self.hand_targets(), self.cfg.ik_iterations
+        )
+        return self.q_target
+
+    def hand_targets(self) -> tuple[pin.SE3, pin.SE3]:
+        """Reference hand poses shifted by the current offset along the torso x axis."""
+        shift = np.array([self.offset, 0.0, 0.0])
+        return tuple(pin.SE3(r.rotation, r.translation + shift) for r in self.hand_refs)  # type: ignore[return-value]
+
+    def joint_targets(self) -> dict[str, float]:
+        return self.arm.dict_from_q(self.q_target)
+
+    def hold(self) -> None:
+        self.held = True
+
+    def release(self) -> None:
+        self.held = False
+
+
+def q_reference(arm: ArmModel, posture: Mapping[str, float]) -> Vector:
+    """Reference posture vector from a joint dict (e.g. common.robot_model.NOMINAL_Q), rad."""
+    return arm.q_from_dict(posture)

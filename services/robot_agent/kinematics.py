@@ -1,0 +1,200 @@
+"""Arm kinematics with Pinocchio and the relative pose through the rigid table (eqs. 21-24).
+
+Frames: everything here is in the robot's *torso frame* (x forward, y left, z up, origin at
+the CoM, common/assets/robot.xml) unless stated. Planar poses are (x, y, yaw) in m, m, rad.
+
+The MJCF torso has no base joint, so Pinocchio builds a fixed-base arm model whose root is
+the torso: hand poses are computed relative to the torso frame, whatever the world placement.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import numpy.typing as npt
+import pinocchio as pin
+
+ROBOT_MJCF = Path(__file__).resolve().parents[2] / "common" / "assets" / "robot.xml"
+
+Vector = npt.NDArray[np.float64]
+
+ARM_SIDES = ("l", "r")
+"""Left, right: the order of every per-hand pair here."""
+
+
+@dataclass
+class ArmModel:
+    """Pinocchio model of both arms (fixed torso) with the indices the agent needs."""
+
+    model: pin.Model
+    data: pin.Data = field(init=False)
+    joint_names: tuple[str, ...] = field(init=False)
+    """Arm joints in configuration-vector order (one hinge each: nq = nv)."""
+    torso_frame: int = field(init=False)
+    hand_frames: tuple[int, int] = field(init=False)
+    """Left, right hand bodies (grip points) frames."""
+    arm_joints: tuple[tuple[int, ...], tuple[int, ...]] = field(init=False)
+    """Indices in q of the left and right arm joints."""
+
+    def __post_init__(self) -> None:
+        self.data = self.model.createData()
+        self.joint_names = tuple(self.model.names[1:])
+        self.torso_frame = self.model.getFrameId("torso", pin.FrameType.BODY)
+        self.hand_frames = (
+            self.model.getFrameId("l_hand", pin.FrameType.BODY),
+            self.model.getFrameId("r_hand", pin.FrameType.BODY),
+        )
+        self.arm_joints = tuple(  # type: ignore[assignment]
+            tuple(i for i, n in enumerate(self.joint_names) if n.startswith(f"{s}_"))
+            for s in ARM_SIDES
+        )
+
+    @classmethod
+    def from_mjcf(cls, path: str | Path | None = None) -> ArmModel:
+        """Load the robot MJCF (default: the project's one robot model)."""
+        return cls(pin.buildModelFromMJCF(str(path or ROBOT_MJCF)))
+
+    @property
+    def nq(self) -> int:
+        return self.model.nq
+
+    def q_from_dict(self, joints: Mapping[str, float], default: Vector | None = None) -> Vector:
+        """Joint dict (rad, by name) → configuration vector; missing joints from ``default``."""
+        q = np.zeros(self.nq) if default is None else np.array(default, dtype=float)
+        for i, name in enumerate(self.joint_names):
+            if name in joints:
+                q[i] = joints[name]
+        return q
+
+    def dict_from_q(self, q: Vector) -> dict[str, float]:
+        return {name: float(q[i]) for i, name in enumerate(self.joint_names)}
+
+    def forward(self, q: Vector) -> None:
+        """Forward kinematics and frame placements for q (rad)."""
+        pin.forwardKinematics(self.model, self.data, q)
+        pin.updateFramePlacements(self.model, self.data)
+
+    def hand_poses(self, q: Vector) -> tuple[pin.SE3, pin.SE3]:
+        """T_{r}^{hl}, T_{r}^{hr}: left and right hand poses in the torso frame."""
+        self.forward(q)
+        torso_inv = self.data.oMf[self.torso_frame].inverse()
+        return (torso_inv * self.data.oMf[self.hand_frames[0]],
+                torso_inv * self.data.oMf[self.hand_frames[1]])
+
+    def hand_jacobians(self, q: Vector) -> tuple[Vector, Vector]:
+        """6×nq Jacobians of the hand sites (linear; angular), torso-aligned axes.
+
+        The torso is the fixed root, so world-aligned = torso-aligned. Call after
+        :meth:`forward` or :meth:`hand_poses` with the same q.
+        """
+        pin.computeJointJacobians(self.model, self.data, q)
+        rf = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        return tuple(  # type: ignore[return-value]
+            pin.getFrameJacobian(self.model, self.data, f, rf) for f in self.hand_frames
+        )
+
+    def gravity(self, q: Vector) -> Vector:
+        """g(q) of eq. 26: joint torques that hold the arms still against gravity, N·m."""
+        return pin.computeGeneralizedGravity(self.model, self.data, q).copy()
+
+
+# -- eq. 23-24: hands midpoint and errors to the reference ------------------------------------
+
+
+def hands_midpoint(T_hl: pin.SE3, T_hr: pin.SE3) -> pin.SE3:
+    """T_r^h = midpoint(T_r^hr, T_r^hl) (eq. 23): mean position, rotation halfway (geodesic)."""
+    half = pin.exp3(0.5 * pin.log3(T_hl.rotation.T @ T_hr.rotation))
+    return pin.SE3(T_hl.rotation @ half, 0.5 * (T_hl.translation + T_hr.translation))
+
+
+def hand_errors(T_h: pin.SE3, T_h_ref: pin.SE3) -> tuple[Vector, Vector]:
+    """(R_e, P_e) of eq. 24: R_e = R^{h,ref} R^{hᵀ}, P_e = P^{h,ref} − P^h (m), torso frame."""
+    return T_h_ref.rotation @ T_h.rotation.T, T_h_ref.translation - T_h.translation
+
+
+def rotation_angle(R: Vector) -> float:
+    """Angle of a rotation matrix, rad (the scalar orientation error |R_e|)."""
+    return float(np.linalg.norm(pin.log3(R)))
+
+
+# -- eq. 21-22: object pose and relative pose through the table ------------------------------
+
+
+def se2(x: float, y: float, yaw: float) -> Vector:
+    """Planar homogeneous transform (3×3)."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([[c, -s, x], [s, c, y], [0.0, 0.0, 1.0]])
+
+
+def se2_params(T: Vector) -> tuple[float, float, float]:
+    """(x, y, yaw) of a planar transform."""
+    return float(T[0, 2]), float(T[1, 2]), math.atan2(T[1, 0], T[0, 0])
+
+
+def se2_inv(T: Vector) -> Vector:
+    R, t = T[:2, :2], T[:2, 2]
+    out = np.eye(3)
+    out[:2, :2] = R.T
+    out[:2, 2] = -R.T @ t
+    return out
+
+
+@dataclass(frozen=True)
+class GripGeometry:
+    """Where the hands hold the rigid table: the grip points of one robot are on the table
+    end facing it, centred on the carrying axis, ``table_length / 2`` from the table centre.
+    """
+
+    table_length: float
+    """Along the carrying axis, m (common.config.TableConfig.length)."""
+    robot: int
+    """1 or 2: robot 2 faces θ + π, so the object's x axis points backward in its torso."""
+
+
+def object_pose(T_hl: pin.SE3, T_hr: pin.SE3, grip: GripGeometry) -> tuple[float, float, float]:
+    """T_ob^{r_i} of eq. 21 as a planar pose (x, y, yaw) of the table centre in the torso frame.
+
+    Each hand gives T_{r}^{h} T_{h}^{ob}; their midpoint is the table centre. The hand links
+    can pivot in their grip (the compliant wrist), so the orientation of T_h^ob is taken
+    from the grip line through both hands rather than from the hand links: the table end is
+    the segment right→left hand, and its centre lies ``table_length / 2`` ahead of it,
+    along the horizontal normal of that segment. For exact grips this is the same as eq. 21.
+    """
+    pl, pr = T_hl.translation[:2], T_hr.translation[:2]
+    lateral = pl - pr
+    lateral = lateral / np.linalg.norm(lateral)
+    forward = np.array([lateral[1], -lateral[0]])  # lateral rotated by −90°: toward the table
+    centre = 0.5 * (pl + pr) + 0.5 * grip.table_length * forward
+    yaw = math.atan2(forward[1], forward[0])
+    if grip.robot == 2:
+        yaw = math.atan2(math.sin(yaw + math.pi), math.cos(yaw + math.pi))
+    return float(centre[0]), float(centre[1]), yaw
+
+
+def relative_pose(
+    object_in_self: tuple[float, float, float], object_in_partner: tuple[float, float, float]
+) -> tuple[float, float, float]:
+    """T_{partner}^{self} = T_ob^{self} (T_ob^{partner})⁻¹ (eq. 22): partner torso in own frame."""
+    return se2_params(se2(*object_in_self) @ se2_inv(se2(*object_in_partner)))
+
+
+def rp_error(
+    robot: int,
+    object_in_self: tuple[float, float, float],
+    object_in_partner: tuple[float, float, float],
+    L: float,
+) -> tuple[float, float]:
+    """RP_err = (distance along the carrying axis − L, lateral offset), m.
+
+    Both torsos are placed in the object frame (x = carrying axis, robot 1 → robot 2), so
+    both agents compute the same value from the same two poses (no frame-dependent sign).
+    """
+    p_self = se2_inv(se2(*object_in_self))[:2, 2]
+    p_partner = se2_inv(se2(*object_in_partner))[:2, 2]
+    p1, p2 = (p_self, p_partner) if robot == 1 else (p_partner, p_self)
+    d = p2 - p1
+    return float(d[0] - L), float(d[1])

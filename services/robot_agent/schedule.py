@@ -1,0 +1,247 @@
+"""Footstep schedule of one robot: nominal steps → sim time, FSM modification, hold/resume.
+
+The planner publishes nominal footsteps timed from t = 0 (path start). The agent runs them
+on a *plan clock* p (s): p starts at 0 at ``t0 = stamp + start_delay`` (rounded up to a
+control tick, so both agents, which see the same planner stamp, start on the same tick),
+then advances with sim time while walking and freezes while holding. A step planned at p_k
+happens at sim time ``t + (p_k − p)``.
+
+Steps are *locked* when the plan clock reaches their landing time (``t_start``): their
+position is final. The next unlocked step is modified by the synchronization FSM (section 7):
+its displacement along the carrying axis from the previous step is scaled by
+:func:`services.robot_agent.fsm.step_scale`, and the change is carried over to every later
+step (a cumulative offset), since the aim is to make up the position error for good. Every
+modified footprint is checked with ``collides`` (the scenario map) and falls back to the
+unmodified step when it collides.
+
+Holding (partner silent, stop command) lets the robot finish its current step: the plan
+clock runs on until the next landing (both feet down) and freezes there.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+from common.config import FsmConfig
+from common.messages import Footstep
+from services.robot_agent.fsm import step_scale
+
+Vector = npt.NDArray[np.float64]
+
+FootCollision = Callable[[float, float, float], bool]
+"""(x, y, yaw) of a foot centre in the world frame (m, rad) → the footprint hits an obstacle."""
+
+
+def carrying_axis(robot: int, foot_yaw: float) -> npt.NDArray[np.float64]:
+    """Unit carrying axis (robot 1 → robot 2) in the world from a foot's yaw (common.pair)."""
+    sign = 1.0 if robot == 1 else -1.0  # robot 2 faces θ + π
+    return sign * np.array([math.cos(foot_yaw), math.sin(foot_yaw)])
+
+
+@dataclass
+class _Step:
+    nominal: Footstep
+    """Plan-time step from the planner (times from path start)."""
+    xy: npt.NDArray[np.float64]
+    """Position used (nominal + offsets), m, world."""
+    t_start: float | None = None
+    """Sim time of landing once locked, s."""
+    t_end: float | None = None
+    """Sim time support ended once past, s."""
+    scale: float = 1.0
+    modified: bool = False
+
+
+@dataclass
+class FootstepSchedule:
+    """Timed, FSM-modified footsteps of ``robot``; call :meth:`advance` every tick."""
+
+    robot: int
+    cfg: FsmConfig
+    dt: float
+    """Control period T, s."""
+    collides: FootCollision | None = None
+    _steps: list[_Step] = field(default_factory=list)
+    _t0: float | None = None
+    _p: float = 0.0
+    _t: float | None = None
+    _next: int = 0
+    _first_open: int = 0
+    """Index of the first step whose support has not ended."""
+    """Index of the first unlocked step."""
+    _offset: npt.NDArray[np.float64] = field(default_factory=lambda: np.zeros(2))
+    """Cumulative world xy offset of the locked modifications, m."""
+    _pending: npt.NDArray[np.float64] = field(default_factory=lambda: np.zeros(2))
+    """Tentative increment of the next step (current FSM state), m."""
+    _freeze_at: float | None = None
+    _checked_cache: dict[tuple[int, float, float], Vector] = field(default_factory=dict)
+    """Collision-checked positions by (step, offset): a modified plan is checked once."""
+    hold_reason: str = ""
+
+    # -- plan ----------------------------------------------------------------------------
+
+    def load(self, nominal: Sequence[Footstep], stamp: float) -> None:
+        """New nominal plan (times from path start), published at sim time ``stamp`` (s)."""
+        self._steps = [_Step(nominal=s, xy=np.array([s.x, s.y])) for s in nominal]
+        self._checked_cache.clear()
+        start = stamp + self.cfg.start_delay
+        self._t0 = math.ceil(start / self.dt - 1e-9) * self.dt
+        self._p, self._t, self._next, self._first_open = 0.0, None, 0, 0
+        self._offset = np.zeros(2)
+        self._pending = np.zeros(2)
+        self._freeze_at = None if not self.hold_reason else 0.0
+
+    @property
+    def start_time(self) -> float | None:
+        """Sim time the first step's plan clock starts, s."""
+        return self._t0
+
+    @property
+    def plan_time(self) -> float:
+        """Plan clock p, s."""
+        return self._p
+
+    @property
+    def done(self) -> bool:
+        return bool(self._steps) and self._p >= self._steps[-1].nominal.t_end
+
+    @property
+    def holding(self) -> bool:
+        return self._freeze_at is not None
+
+    @property
+    def walking(self) -> bool:
+        """Steps are being executed (started, not finished, not frozen by a hold)."""
+        if not self._steps or self._t0 is None or self._t is None or self._t < self._t0:
+            return False
+        if self.done:
+            return False
+        return self._freeze_at is None or self._p < self._freeze_at
+
+    @property
+    def locked_count(self) -> int:
+        """Steps that have landed (executed or current), by index."""
+        return self._next
+
+    @property
+    def modified(self) -> bool:
+        return bool(np.any(self._offset != 0.0) or np.any(self._pending != 0.0))
+
+    # -- hold / resume -------------------------------------------------------------------
+
+    def hold(self, reason: str) -> None:
+        """Stop at the next landing (both feet down) and stay there until :meth:`resume`."""
+        self.hold_reason = reason
+        if self._freeze_at is None:
+            nxt = self._next
+            self._freeze_at = (
+                self._steps[nxt].nominal.t_start if nxt < len(self._steps) else self._p
+            )
+            self._freeze_at = max(self._freeze_at, self._p)
+
+    def resume(self) -> None:
+        self.hold_reason = ""
+        self._freeze_at = None
+
+    # -- tick ----------------------------------------------------------------------------
+
+    def advance(self, t: float, fsm_state: int) -> None:
+        """Move the plan clock to sim time ``t`` (s), lock landed steps, modify the next one."""
+        if self._t0 is None:
+            self._t = t
+            return
+        if t >= self._t0 - 1e-9:
+            elapsed = t - max(self._t0, self._t if self._t is not None else self._t0)
+            p = self._p + max(0.0, elapsed)
+            if self._freeze_at is not None:
+                p = min(p, max(self._freeze_at, self._p))
+            self._p = p
+        self._t = t
+        # Tentative modification of the next step, from the FSM state now.
+        self._pending = self._increment(self._next, fsm_state)
+        started = t >= self._t0 - 1e-9
+        while (
+            started
+            and self._next < len(self._steps)
+            and self._steps[self._next].nominal.t_start <= self._p
+        ):
+            step = self._steps[self._next]
+            step.xy = self._checked(step.nominal, self._offset + self._pending)
+            step.modified = bool(np.any(step.xy != [step.nominal.x, step.nominal.y]))
+            self._offset = step.xy - [step.nominal.x, step.nominal.y]
+            step.t_start = t - (self._p - step.nominal.t_start)
+            self._next += 1
+            self._pending = self._increment(self._next, fsm_state)
+        for step in self._steps[self._first_open : self._next]:
+            if step.t_end is None and step.nominal.t_end <= self._p:
+                step.t_end = t - (self._p - step.nominal.t_end)
+        while self._first_open < self._next and self._steps[self._first_open].t_end is not None:
+            self._first_open += 1
+
+    def _increment(self, k: int, fsm_state: int) -> npt.NDArray[np.float64]:
+        """Offset change of step k in ``fsm_state``: (scale − 1) × its axis displacement, m."""
+        if k == 0 or k >= len(self._steps) or fsm_state == 1:
+            return np.zeros(2)
+        cur, prev = self._steps[k].nominal, self._steps[k - 1].nominal
+        axis = carrying_axis(self.robot, cur.yaw)
+        along = float(np.dot([cur.x - prev.x, cur.y - prev.y], axis))
+        scale = step_scale(fsm_state, self.robot, along, self.cfg)
+        return (scale - 1.0) * along * axis
+
+    def _checked(self, nominal: Footstep, offset: Vector) -> Vector:
+        """Position nominal + offset, or a fallback that does not collide (then the nominal)."""
+        base = np.array([nominal.x, nominal.y])
+        if self.collides is None or not np.any(offset):
+            return base + offset  # unmodified: the planner checked its own steps
+        key = (id(nominal), float(offset[0]), float(offset[1]))
+        cached = self._checked_cache.get(key)
+        if cached is not None:
+            return cached
+        xy = base  # the planner's own step, if every modification collides
+        for cand in (offset, self._offset):
+            trial = base + cand
+            if not self.collides(float(trial[0]), float(trial[1]), nominal.yaw):
+                xy = trial
+                break
+        if len(self._checked_cache) > 100_000:
+            self._checked_cache.clear()
+        self._checked_cache[key] = xy
+        return xy
+
+    # -- output --------------------------------------------------------------------------
+
+    def footsteps(self) -> list[Footstep]:
+        """Current and upcoming steps in sim time, modified (support not yet ended)."""
+        if self._t0 is None or not self._steps:
+            return []
+        t = self._t if self._t is not None else self._t0
+        # Before the start, sim time = t0 + plan time.
+        now_p, now_t = (self._p, t) if t >= self._t0 else (0.0, self._t0)
+        out: list[Footstep] = []
+        upcoming = self._offset + self._pending
+        for k in range(self._first_open, len(self._steps)):
+            step = self._steps[k]
+            n = step.nominal
+            if step.t_end is not None:
+                continue
+            if k < self._next:
+                xy, t_start = step.xy, step.t_start if step.t_start is not None else now_t
+            else:
+                t_start = now_t + (n.t_start - now_p)
+                if t_start > now_t + self.cfg.publish_horizon:
+                    break
+                xy = self._checked(n, upcoming)
+            t_end = now_t + (max(n.t_end, now_p) - now_p)
+            if self._freeze_at is not None and n.t_end > self._freeze_at:
+                # Holding: support lasts at least until the next planning tick.
+                t_end = max(t_end, now_t + self.dt)
+            out.append(
+                Footstep(x=float(xy[0]), y=float(xy[1]), yaw=n.yaw, side=n.side,
+                         t_start=float(t_start), t_end=float(t_end))
+            )
+        return out

@@ -1,0 +1,164 @@
+"""Robot agent service: one process per robot (``--robot 1|2``), the embedded side of Fig. 2.
+
+``python -m services.robot_agent --robot 1 [--scenario FILE]``
+
+Reads only its own ``<root>/robot/{i}/sensors`` (never the simulator's truth), its partner's
+``<root>/robot/{j}/state`` and the planner's ``<root>/planner/footsteps``. For each sensor
+message of tick k it runs :class:`~services.robot_agent.agent.RobotAgent` and publishes, in
+this order on one session, ``…/footsteps``, ``…/arm_cmd`` and ``…/state`` of tick k.
+
+Determinism in lockstep: tick k uses the partner's state of tick k − 1 (or later), waiting
+for it up to ``sim.lockstep_timeout_s / 2`` while the partner's liveliness token is up. A
+partner whose token is gone, or who stays silent, is treated as absent: the agent stops
+walking at the next landing, holds its arms and says why in its state's ``reason``.
+``<root>/cmd/stop`` and ``…/resume`` stop and resume walking.
+"""
+
+from __future__ import annotations
+
+import argparse
+import threading
+from pathlib import Path
+
+from common import config as cfg
+from common import messages as m
+from common.runtime import Service
+from services.robot_agent.agent import RobotAgent
+
+
+class AgentService:
+    """Wires :class:`RobotAgent` to the bus."""
+
+    def __init__(self, svc: Service, robot: int) -> None:
+        self.svc = svc
+        self.robot = robot
+        self.partner = 2 if robot == 1 else 1
+        self.agent = RobotAgent(robot, svc.scenario)
+        self._cond = threading.Condition()
+        self._sensors: m.Sensors | None = None
+        self._partner_state: m.RobotState | None = None
+        self._partner_alive = False
+        self._last_done = -1
+        self._done_msg: m.Sensors | None = None
+        self._reason = ""
+        keys = svc.keys
+        self.steps_pub = svc.publisher(keys.footsteps(robot), m.Footsteps)
+        self.arm_pub = svc.publisher(keys.arm_cmd(robot), m.ArmCmd)
+        self.state_pub = svc.publisher(keys.state(robot), m.RobotState)
+        self._partner_sensing: dict[int, bool] = {}
+        svc.subscribe(keys.clock, m.Clock, self.on_clock)
+        svc.subscribe(keys.sensors(robot), m.Sensors, self.on_sensors)
+        svc.subscribe(keys.state(self.partner), m.RobotState, self.on_partner)
+        svc.subscribe(keys.planner_footsteps, m.PlannerFootsteps, self.on_plan)
+        svc.subscribe(keys.stop, m.Stop, lambda _k, s: self.agent.stop(f"stop command: {s.reason}"))
+        svc.subscribe(keys.resume, m.Resume, lambda _k, _r: self.agent.resume())
+        svc.bus.watch_liveliness(keys.alive(f"robot_agent.{self.partner}"), self.on_partner_alive)
+
+    # -- inputs (zenoh threads) --------------------------------------------------------------
+
+    def on_clock(self, _key: str, clock: m.Clock) -> None:
+        with self._cond:
+            self._partner_sensing[clock.header.tick] = clock.sensing[self.partner - 1]
+            self._partner_sensing.pop(clock.header.tick - 3, None)
+
+    def on_sensors(self, _key: str, sensors: m.Sensors) -> None:
+        if sensors.robot != self.robot:
+            raise ValueError(f"sensors of robot {sensors.robot} on robot {self.robot}'s key")
+        with self._cond:
+            self._sensors = sensors
+            self._cond.notify_all()
+
+    def on_partner(self, _key: str, state: m.RobotState) -> None:
+        if state.robot != self.partner:
+            raise ValueError(f"state of robot {state.robot} on robot {self.partner}'s key")
+        with self._cond:
+            self._partner_state = state
+            self._cond.notify_all()
+
+    def on_partner_alive(self, _key: str, alive: bool) -> None:
+        with self._cond:
+            self._partner_alive = alive
+            self._cond.notify_all()
+        self.svc.log.info("partner liveliness", partner=self.partner, alive=alive)
+
+    def on_plan(self, _key: str, plan: m.PlannerFootsteps) -> None:
+        mine = next(r for r in plan.robots if r.robot == self.robot)
+        with self._cond:
+            self.agent.set_footsteps(mine.steps, plan.header.stamp)
+        self.svc.log.info("footsteps received", steps=len(mine.steps), stamp=plan.header.stamp)
+
+    def on_param(self, _name: str, _value: object) -> None:
+        with self._cond:
+            self.agent.update_config(self.svc.scenario)
+
+    # -- control loop (main thread) ----------------------------------------------------------
+
+    def _partner_ready(self, tick: int) -> bool:
+        """Partner's state of tick − 1 is in, or none will come (gone, or its sensors dropped)."""
+        p = self._partner_state
+        if not self._partner_alive or tick == 0 or not self._partner_sensing.get(tick - 1, True):
+            return True
+        return p is not None and p.header.tick >= tick - 1
+
+    def run(self) -> None:
+        timeout = self.svc.scenario.sim.lockstep_timeout_s / 2
+        while self.svc.running:
+            with self._cond:
+                if not self._cond.wait_for(
+                    lambda: self._sensors is not None and self._sensors is not self._done_msg,
+                    timeout=0.2,
+                ):
+                    continue
+                sensors = self._sensors
+                assert sensors is not None
+                tick = sensors.header.tick
+                if tick < self._last_done:  # the simulator was reset
+                    self.svc.log.info("simulator reset", tick=tick)
+                    self.agent = RobotAgent(self.robot, self.svc.scenario)
+                self._cond.wait_for(lambda: self._partner_ready(tick), timeout)
+                partner = self._partner_state if self._partner_alive else None
+                self._last_done = tick
+                self._done_msg = sensors
+                out = self.agent.step(sensors, partner)
+            stamp = sensors.header.stamp
+            self.svc.set_time(stamp, tick)
+            out.footsteps.header = self.steps_pub.header(stamp, tick)
+            out.arm_cmd.header = self.arm_pub.header(stamp, tick)
+            out.state.header = self.state_pub.header(stamp, tick)
+            self.steps_pub.put(out.footsteps)
+            self.arm_pub.put(out.arm_cmd)
+            self.state_pub.put(out.state)
+            self.svc.counters["ticks"] += 1
+            if out.state.reason != self._reason:
+                self._reason = out.state.reason
+                self.svc.log.info("walking state", walking=out.state.walking, reason=self._reason)
+
+
+def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.ArgumentParser:
+    parser = parser or argparse.ArgumentParser(prog="tandem agent", description=__doc__)
+    parser.add_argument("--robot", type=int, choices=(1, 2), required=True)
+    parser.add_argument("--scenario", type=Path, help="scenario file (default: scenarios/default.toml)")
+    return parser
+
+
+def run(args: argparse.Namespace) -> int:
+    scenario = cfg.load_scenario(args.scenario)
+    service: AgentService | None = None
+
+    def on_param(name: str, value: object) -> None:
+        if service is not None:
+            service.on_param(name, value)
+
+    with Service(f"robot_agent.{args.robot}", scenario, on_param=on_param) as svc:
+        service = AgentService(svc, args.robot)
+        svc.start()
+        service.run()
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run(build_parser().parse_args(argv))
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,289 @@
+"""Simulator service: the MuJoCo world on the bus, standing in for the hardware.
+
+``python -m services.simulator [--scenario FILE] [--realtime] [--wait-for-plan] [--viewer]``
+
+Each tick k it publishes ``<root>/sim/clock``, ``<root>/robot/{i}/sensors`` (skipped during a
+sensor dropout) and ``<root>/sim/truth``, then collects the commands of tick k —
+``<root>/robot/{i}/com_cmd`` from the MPC, ``…/arm_cmd`` and ``…/footsteps`` from each agent —
+and steps the physics to k + 1.
+
+- **Lockstep** (default): waits for every command of tick k from every live producer (by
+  liveliness token). If one does not come within ``sim.lockstep_timeout_s`` the robots hold
+  still for that tick and the reason goes to ``<root>/simulator/error``. Before tick 0 it
+  waits for the MPC and both agents to be alive, and with ``--wait-for-plan`` for the
+  planner's footsteps, so that a run is the same every time.
+- **Real time** (``--realtime``): ticks on the wall clock and uses the latest commands; a
+  tick whose commands are not all in by its deadline counts as a deadline miss (in the clock
+  message and the status). Status also carries the tick latency (sensors published →
+  commands received) p50/p99 in µs.
+
+Faults: ``<root>/cmd/sim/{slip,push,payload,dropout,reset}``, applied between ticks.
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import queue
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+from common import config as cfg
+from common import messages as m
+from common.runtime import Service
+from services.simulator.sim import SimWorld
+
+PRODUCERS = ("central_mpc", "robot_agent.1", "robot_agent.2")
+FAULTS: dict[str, type[m.Message]] = {
+    "slip": m.SlipCmd,
+    "push": m.PushCmd,
+    "payload": m.PayloadCmd,
+    "dropout": m.DropoutCmd,
+    "reset": m.ResetCmd,
+}
+
+
+class SimService:
+    """Wires :class:`SimWorld` to the bus: clocking, command collection, faults."""
+
+    def __init__(self, svc: Service, realtime: bool, wait_for_plan: bool, viewer: bool) -> None:
+        self.svc = svc
+        self.world = SimWorld(svc.scenario)
+        self.realtime = realtime
+        self.wait_for_plan = wait_for_plan
+        self.viewer = self.world.launch_viewer() if viewer else None
+        self._cond = threading.Condition()
+        self._com: dict[int, m.ComCmd] = {}
+        self._arm: dict[int, m.ArmCmd] = {}
+        self._steps: dict[int, m.Footsteps] = {}
+        self._alive = dict.fromkeys(PRODUCERS, False)
+        self._plan_seen = False
+        self._faults: queue.SimpleQueue[m.Message] = queue.SimpleQueue()
+        self.deadline_misses = 0
+        self.latencies_us: collections.deque[float] = collections.deque(maxlen=100_000)
+        keys = svc.keys
+        self.clock_pub = svc.publisher(keys.clock, m.Clock)
+        self.truth_pub = svc.publisher(keys.truth, m.Truth)
+        self.sensor_pubs = {i: svc.publisher(keys.sensors(i), m.Sensors) for i in (1, 2)}
+        for i in (1, 2):
+            svc.subscribe(keys.com_cmd(i), m.ComCmd, self.on_com)
+            svc.subscribe(keys.arm_cmd(i), m.ArmCmd, self.on_arm)
+            svc.subscribe(keys.footsteps(i), m.Footsteps, self.on_footsteps)
+        svc.subscribe(keys.planner_footsteps, m.PlannerFootsteps, self.on_plan)
+        for name, kind in FAULTS.items():
+            svc.subscribe(keys.sim_cmd(name), kind, self.on_fault)
+        svc.bus.watch_liveliness(keys.alive("*"), self.on_alive)
+
+    # -- inputs (zenoh threads) --------------------------------------------------------------
+
+    def _check_robot(self, key: str, robot: int) -> None:
+        if f"/robot/{robot}/" not in key:
+            raise ValueError(f"message for robot {robot} on {key}")
+
+    def on_com(self, key: str, cmd: m.ComCmd) -> None:
+        self._check_robot(key, cmd.robot)
+        with self._cond:
+            self._com[cmd.robot] = cmd
+            self._cond.notify_all()
+
+    def on_arm(self, key: str, cmd: m.ArmCmd) -> None:
+        self._check_robot(key, cmd.robot)
+        with self._cond:
+            self._arm[cmd.robot] = cmd
+            self._cond.notify_all()
+
+    def on_footsteps(self, key: str, steps: m.Footsteps) -> None:
+        self._check_robot(key, steps.robot)
+        with self._cond:
+            self._steps[steps.robot] = steps
+
+    def on_plan(self, _key: str, _plan: m.PlannerFootsteps) -> None:
+        with self._cond:
+            self._plan_seen = True
+            self._cond.notify_all()
+
+    def on_fault(self, key: str, fault: m.Message) -> None:
+        from services.simulator import faults
+
+        faults.check(fault, self.svc.scenario.sim)  # ValueError → …/error, nothing changes
+        self._faults.put(fault)
+        self.svc.log.info("fault queued", key=key)
+
+    def on_alive(self, key: str, alive: bool) -> None:
+        name = key.rsplit("/", 1)[-1]
+        if name in self._alive:
+            with self._cond:
+                self._alive[name] = alive
+                self._cond.notify_all()
+            self.svc.log.info("peer liveliness", peer=name, alive=alive)
+
+    # -- ticking (main thread) ---------------------------------------------------------------
+
+    def _expected(self, tick: int, sensing: dict[int, bool]) -> list[str]:
+        """The commands of ``tick`` still missing from live producers."""
+        missing = []
+        if self._alive["central_mpc"]:
+            missing += [f"com_cmd {i}" for i in (1, 2) if self._tick_of(self._com.get(i)) < tick]
+        for i in (1, 2):
+            if self._alive[f"robot_agent.{i}"] and sensing[i]:
+                if self._tick_of(self._arm.get(i)) < tick:
+                    missing.append(f"arm_cmd {i}")
+        return missing
+
+    @staticmethod
+    def _tick_of(msg: m.ComCmd | m.ArmCmd | None) -> int:
+        return -1 if msg is None else msg.header.tick
+
+    def publish_tick(self) -> dict[int, bool]:
+        w = self.world
+        stamp, tick = w.time, w.tick
+        self.svc.set_time(stamp, tick)
+        readings = {i: w.sensors(i, sender=self.svc.name) for i in (1, 2)}
+        sensing = {i: readings[i] is not None for i in (1, 2)}
+        self.clock_pub.put(
+            m.Clock(
+                header=self.clock_pub.header(stamp, tick),
+                mode="realtime" if self.realtime else "lockstep",
+                deadline_misses=self.deadline_misses,
+                sensing=[sensing[1], sensing[2]],
+            )
+        )
+        for i, reading in readings.items():
+            if reading is not None:
+                reading.header = self.sensor_pubs[i].header(stamp, tick)
+                self.sensor_pubs[i].put(reading)
+        truth = w.truth(sender=self.svc.name)
+        truth.header = self.truth_pub.header(stamp, tick)
+        self.truth_pub.put(truth)
+        return sensing
+
+    def _apply_faults(self) -> None:
+        while True:
+            try:
+                fault = self._faults.get_nowait()
+            except queue.Empty:
+                return
+            try:
+                self.world.apply(fault)
+            except ValueError as exc:
+                self.svc.reject("fault", m.encode(fault), str(exc))
+                continue
+            self.svc.counters[f"fault.{type(fault).__name__}"] += 1
+            self.svc.log.info("fault applied", fault=type(fault).__name__, tick=self.world.tick)
+
+    def wait_to_start(self) -> None:
+        """Lockstep: every producer alive (and the plan, if asked) before tick 0."""
+        if self.realtime:
+            return
+        self.svc.log.info("waiting for peers", peers=",".join(PRODUCERS))
+        with self._cond:
+            while self.svc.running and not (
+                all(self._alive.values()) and (self._plan_seen or not self.wait_for_plan)
+            ):
+                self._cond.wait(0.5)
+        self.svc.log.info("starting", mode="lockstep", wait_for_plan=self.wait_for_plan)
+
+    def run(self) -> None:
+        self.wait_to_start()
+        T = self.world.T
+        timeout = self.svc.scenario.sim.lockstep_timeout_s
+        next_deadline = time.monotonic() + T
+        while self.svc.running:
+            self._apply_faults()
+            tick = self.world.tick
+            t_sent = time.perf_counter()
+            sensing = self.publish_tick()
+            with self._cond:
+                if self.realtime:
+                    ready = self._cond.wait_for(
+                        lambda: not self._expected(tick, sensing),
+                        max(0.0, next_deadline - time.monotonic()),
+                    )
+                    if not ready:
+                        self.deadline_misses += 1
+                else:
+                    ready = self._cond.wait_for(
+                        lambda: not self._expected(tick, sensing) or not self.svc.running,
+                        timeout,
+                    )
+                missing = self._expected(tick, sensing)
+                com = dict(self._com)
+                arm = dict(self._arm)
+                steps = {i: list(s.steps) for i, s in self._steps.items()}
+            if not missing:
+                self.latencies_us.append((time.perf_counter() - t_sent) * 1e6)
+            if not self.svc.running:
+                break
+            if self.realtime:
+                self._step(com, arm, steps)
+                delay = next_deadline - time.monotonic()
+                if delay > 0:
+                    time.sleep(delay)
+                next_deadline += T
+            elif missing and not ready:
+                self.svc.reject(
+                    self.svc.keys.clock, b"",
+                    f"tick {tick}: no {', '.join(missing)} within {timeout} s; holding still",
+                )
+                self.world.hold()
+            else:
+                self._step(com, arm, steps)
+            self.svc.counters["ticks"] += 1
+            if self.viewer is not None:
+                self.viewer.sync()
+        self.update_status()
+
+    def _step(
+        self, com: dict[int, m.ComCmd], arm: dict[int, m.ArmCmd], steps: dict[int, list[m.Footstep]]
+    ) -> None:
+        try:
+            self.world.step(com, arm, steps)
+        except ValueError as exc:  # a command the world refuses: hold, say why
+            self.svc.reject(self.svc.keys.clock, b"", f"tick {self.world.tick}: {exc}; holding still")
+            self.world.hold()
+
+    def update_status(self) -> None:
+        self.svc.counters["deadline_misses"] = self.deadline_misses
+        if self.latencies_us:
+            lat = np.fromiter(self.latencies_us, float)
+            self.svc.counters["latency_p50_us"] = int(np.percentile(lat, 50))
+            self.svc.counters["latency_p99_us"] = int(np.percentile(lat, 99))
+
+
+def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.ArgumentParser:
+    parser = parser or argparse.ArgumentParser(prog="tandem sim", description=__doc__)
+    parser.add_argument("--scenario", type=Path, help="scenario file (default: scenarios/default.toml)")
+    mode = parser.add_mutually_exclusive_group()
+    mode.add_argument("--lockstep", action="store_true", help="wait for every command (default)")
+    mode.add_argument("--realtime", action="store_true", help="pace ticks on the wall clock")
+    parser.add_argument(
+        "--wait-for-plan", action="store_true", help="lockstep: start only once a plan is out"
+    )
+    parser.add_argument("--viewer", action="store_true", help="MuJoCo's passive viewer")
+    return parser
+
+
+def run(args: argparse.Namespace) -> int:
+    scenario = cfg.load_scenario(args.scenario)
+    with Service("simulator", scenario) as svc:
+        service = SimService(svc, args.realtime, args.wait_for_plan, args.viewer)
+        svc.start()
+
+        def status_loop() -> None:
+            while not svc.wait(1.0):
+                service.update_status()
+
+        threading.Thread(target=status_loop, daemon=True).start()
+        service.run()
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run(build_parser().parse_args(argv))
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

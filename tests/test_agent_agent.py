@@ -1,0 +1,97 @@
+"""RobotAgent: one tick end to end on synthetic sensors (no bus, no simulator truth)."""
+
+import numpy as np
+import pytest
+
+from common.config import load_scenario
+from common.messages import RobotState, Sensors, decode, encode, header
+from common.pair import robot_pose
+from services.robot_agent.agent import RobotAgent
+from services.robot_agent.kinematics import ArmModel
+from tests.test_agent_schedule import nominal
+
+DT = 1.0 / 60.0
+
+
+@pytest.fixture(scope="module")
+def arm():
+    return ArmModel.from_mjcf()
+
+
+def sensors(robot, tick, arm, odom):
+    q = dict.fromkeys(arm.joint_names, 0.0)
+    return Sensors(
+        header=header(tick * DT, tick, "simulator", tick),
+        robot=robot,
+        joint_positions=q,
+        motor_position_errors=dict.fromkeys(arm.joint_names, 0.0),
+        imu_acc=[0.0, 0.0, 9.81],
+        imu_gyro=[0.0, 0.0, 0.0],
+        odometry=list(odom),
+        foot_forces={"left": 25.0, "right": 25.0},
+    )
+
+
+def make_pair(arm):
+    sc = load_scenario()
+    agents = {i: RobotAgent(i, sc, arm=arm, collides=lambda x, y, yaw: False) for i in (1, 2)}
+    for i in (1, 2):
+        agents[i].set_footsteps(nominal(robot=i), stamp=0.0)
+    table = (sc.world.start.x, sc.world.start.y, sc.world.start.yaw)
+    odom = {i: robot_pose(table, sc.model.L, i) for i in (1, 2)}
+    return sc, agents, odom
+
+
+def test_agents_walk_in_sync_and_messages_round_trip(arm):
+    sc, agents, odom = make_pair(arm)
+    last: dict[int, RobotState | None] = {1: None, 2: None}
+    for tick in range(90):
+        out = {i: agents[i].step(sensors(i, tick, arm, odom[i]), last[3 - i]) for i in (1, 2)}
+        last = {i: out[i].state for i in (1, 2)}
+    for i in (1, 2):
+        st = out[i].state
+        assert st.walking and st.reason == "" and st.fsm_state == 1
+        assert st.rp_error == pytest.approx([0.0, 0.0], abs=1e-9)
+        # Nominal arms: the partner sits L ahead (robot 2 facing back), eq. 22.
+        assert st.relative_pose[:2] == pytest.approx([sc.model.L, 0.0], abs=1e-9)
+        assert decode(encode(st), RobotState) == st
+        assert set(out[i].arm_cmd.joint_targets) == set(arm.joint_names)
+        assert out[i].footsteps.steps[0].t_start == pytest.approx(
+            out[3 - i].footsteps.steps[0].t_start
+        )
+
+
+def test_partner_silent_stops_walking_holds_arms_and_resumes(arm):
+    _, agents, odom = make_pair(arm)
+    a = agents[1]
+    partner = None
+    for tick in range(60):
+        partner = agents[2].step(sensors(2, tick, arm, odom[2]), None).state
+        out = a.step(sensors(1, tick, arm, odom[1]), partner)
+    assert out.state.walking
+    targets = dict(out.arm_cmd.joint_targets)
+    for tick in range(60, 150):  # partner's last state stays at tick 59
+        out = a.step(sensors(1, tick, arm, odom[1]), partner)
+    assert not out.state.walking
+    assert "partner silent" in out.state.reason
+    assert out.arm_cmd.joint_targets == pytest.approx(targets)
+    for tick in range(150, 200):
+        partner = agents[2].step(sensors(2, tick, arm, odom[2]), None).state
+        out = a.step(sensors(1, tick, arm, odom[1]), partner)
+    assert out.state.walking and out.state.reason == ""
+
+
+def test_slip_detected_through_table_leaves_state_1_and_modifies_steps(arm):
+    _, agents, odom = make_pair(arm)
+    a = agents[1]
+    partner = agents[2].step(sensors(2, 0, arm, odom[2]), None).state
+    # Robot 2 slipped 3 cm toward robot 1: its hands sit 3 cm back in its torso frame.
+    ob = list(partner.object_pose)
+    ob[0] -= 0.03
+    partner.object_pose = ob
+    for tick in range(60):
+        partner.header = header(tick * DT, tick, "robot_agent.2", tick)
+        out = a.step(sensors(1, tick, arm, odom[1]), partner)
+    assert out.state.rp_error[0] == pytest.approx(-0.03, abs=1e-9)
+    assert out.state.fsm_state == 3  # < ε2: follower (robot 1) stops
+    assert np.isfinite(out.state.mass_share_std)

@@ -1,0 +1,93 @@
+"""Footstep schedule: sim-time shift, FSM modification, collision fallback, hold/resume."""
+
+import pytest
+
+from common.config import FsmConfig
+from common.messages import Footstep
+from services.robot_agent.schedule import FootstepSchedule
+
+DT = 1.0 / 60.0
+CFG = FsmConfig()
+STEP = 0.6  # s per step
+LEN = 0.02  # m between consecutive steps
+
+
+def nominal(robot=1, n=8):
+    # Pair walks along +x (θ = 0): robot 1 faces 0, robot 2 faces π; both move +x.
+    yaw = 0.0 if robot == 1 else 3.141592653589793
+    return [
+        Footstep(x=k * LEN, y=0.05 if k % 2 else -0.05, yaw=yaw,
+                 side="left" if k % 2 else "right", t_start=k * STEP, t_end=(k + 1.3) * STEP)
+        for k in range(n)
+    ]
+
+
+def run(sched, t_end, state=1, t0=0.0):
+    t, k = t0, 0
+    while t <= t_end + 1e-9:
+        sched.advance(t, state)
+        k += 1
+        t = t0 + k * DT
+    return sched
+
+
+def test_steps_are_shifted_to_sim_time_from_stamp_plus_delay():
+    s = FootstepSchedule(1, CFG, DT)
+    s.load(nominal(), stamp=2.0)
+    s.advance(2.0, 1)
+    steps = s.footsteps()
+    assert steps[0].t_start == pytest.approx(2.0 + CFG.start_delay, abs=DT)
+    assert steps[3].t_start - steps[2].t_start == pytest.approx(STEP, abs=1e-9)
+    assert not s.walking
+    run(s, 3.0, t0=2.0)
+    assert s.walking and s.locked_count == 1
+
+
+def test_follower_takes_shorter_steps_in_state_2_and_keeps_the_offset():
+    s = FootstepSchedule(1, CFG, DT)  # robot 1 follows when the pair walks +θ
+    s.load(nominal(), stamp=0.0)
+    run(s, CFG.start_delay + 2.5 * STEP, state=2)
+    s.advance(CFG.start_delay + 2.5 * STEP + DT, 1)  # back to state 1: no new change
+    xs = [f.x for f in s.footsteps()]
+    # Steps 1 and 2 landed in state 2 at half length: 2 × 1 cm short, carried over.
+    assert xs[-1] == pytest.approx(7 * LEN - 2 * (1 - CFG.step_scale_slow) * LEN, abs=1e-9)
+    assert s.modified
+
+
+def test_leader_stops_in_state_5():
+    s = FootstepSchedule(2, CFG, DT)  # robot 2 leads when the pair walks +θ
+    s.load(nominal(robot=2), stamp=0.0)
+    run(s, CFG.start_delay + 3.5 * STEP, state=5)
+    landed = s._steps[: s.locked_count]
+    assert all(st.xy[0] == pytest.approx(0.0, abs=1e-12) for st in landed)
+
+
+def test_modified_step_that_collides_falls_back_to_the_unmodified_one():
+    def wall(x, y, yaw):
+        return x > 0.055  # obstacle beyond x = 5.5 cm
+
+    s = FootstepSchedule(2, CFG, DT, collides=wall)
+    s.load(nominal(robot=2), stamp=0.0)
+    run(s, CFG.start_delay + 1.5 * STEP, state=2)  # leader: 1.5 × longer steps
+    landed = [st.xy[0] for st in s._steps[: s.locked_count]]
+    assert landed == pytest.approx([0.0, 0.03])  # step 1: 3 cm < wall, modified
+    run(s, CFG.start_delay + 2.5 * STEP, state=2, t0=CFG.start_delay + 1.5 * STEP + DT)
+    # Step 2 modified would land at 0.03 + 0.03 = 0.06 (in the obstacle): unmodified step,
+    # the offset stays at 1 cm.
+    assert s._steps[2].xy[0] == pytest.approx(2 * LEN + 0.01)
+
+
+def test_hold_stops_at_next_landing_and_resume_continues():
+    s = FootstepSchedule(1, CFG, DT)
+    s.load(nominal(), stamp=0.0)
+    t_hold = CFG.start_delay + 1.2 * STEP
+    run(s, t_hold)
+    s.hold("partner silent")
+    run(s, t_hold + 5.0, t0=t_hold + DT)
+    assert s.locked_count == 3 and not s.walking  # step 2 landed at 2·STEP, then frozen
+    assert s.plan_time == pytest.approx(2 * STEP)
+    upcoming = s.footsteps()[-1]
+    s.resume()
+    run(s, t_hold + 5.0 + 1.0, t0=t_hold + 5.0 + DT)
+    assert s.walking
+    assert upcoming.t_start > t_hold + 5.0  # the held steps were postponed

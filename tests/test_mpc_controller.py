@@ -1,0 +1,137 @@
+"""CentralMpc (both axes, world frame) and the ZMP reference from footsteps."""
+
+import math
+
+import numpy as np
+import pytest
+
+from common.config import ModelConfig, MpcConfig
+from common.messages import Footstep
+from common.pair import robot_pose
+from services.central_mpc.controller import CentralMpc
+from services.central_mpc.zmp_reference import ReferenceOffset, zmp_reference_at
+
+
+def steps_at(x, y, t_end=100.0):
+    return [Footstep(x=x, y=y + 0.05, yaw=0.0, side="left", t_start=0.0, t_end=t_end),
+            Footstep(x=x, y=y - 0.05, yaw=0.0, side="right", t_start=0.0, t_end=t_end)]
+
+
+def test_zmp_reference_moves_smoothly_during_double_support():
+    a = Footstep(x=0.0, y=0.0, yaw=0.0, side="left", t_start=0.0, t_end=1.0)
+    b = Footstep(x=0.1, y=0.0, yaw=0.0, side="right", t_start=0.8, t_end=2.0)
+    assert zmp_reference_at([a, b], 0.5)[0] == pytest.approx(0.0)  # single support on a
+    assert zmp_reference_at([a, b], 0.9)[0] == pytest.approx(0.05)  # halfway (smoothstep)
+    assert zmp_reference_at([a, b], 1.5)[0] == pytest.approx(0.1)
+    xs = [zmp_reference_at([a, b], t)[0] for t in np.linspace(0.8, 1.0, 21)]
+    assert np.all(np.diff(xs) >= 0.0)  # monotone transfer
+
+
+def test_reference_offset_shifts_only_already_planned_steps():
+    old = Footstep(x=0.0, y=0.0, yaw=0.0, side="left", t_start=0.5, t_end=1.0)
+    new = Footstep(x=0.1, y=0.0, yaw=0.0, side="right", t_start=5.0, t_end=6.0)
+    off = ReferenceOffset()
+    off.add([0.02, 0.0], t=0.6, horizon_s=1.2)
+    shifted = off.apply([old, new])
+    assert shifted[0].x == pytest.approx(0.02)
+    assert shifted[1].x == pytest.approx(0.1)
+
+
+def rest_shift(ctl):
+    """ZMP − CoM of each robot at rest with Δx_c = 0 (the load moment, eq. 5), m."""
+    m = ctl.sagittal.model
+    return m.zmp([0.0, 0, 0, m.L, 0, 0]) - np.array([0.0, m.L])
+
+
+def pair_at(theta, L=0.2):
+    c = (1.0, 2.0, theta)
+    return robot_pose(c, L, 1), robot_pose(c, L, 2)
+
+
+@pytest.mark.parametrize("theta", [0.0, 0.7, -2.5])
+def test_standing_pair_at_equilibrium_holds_still_in_any_heading(theta):
+    mc, cfg = ModelConfig(), MpcConfig()
+    ctl = CentralMpc(mc, cfg)
+    p1, p2 = pair_at(theta)
+    # feet under each CoM shifted by the load moment (eq. 5): the rest ZMP of the model
+    zmp_rest = rest_shift(ctl)
+    d = np.array([math.cos(theta), math.sin(theta)])
+    f1 = np.array(p1[:2]) + zmp_rest[0] * d
+    f2 = np.array(p2[:2]) + (zmp_rest[1]) * d
+    out = None
+    for k in range(5):
+        out = ctl.step(p1, p2, steps_at(*f1), steps_at(*f2), 1.0, k * mc.T)
+    for cmd, p in zip(out.commands, (p1, p2), strict=True):
+        np.testing.assert_allclose(cmd.com, p[:2], atol=1e-6)  # µm: rest is an equilibrium
+        np.testing.assert_allclose(cmd.com_vel, 0.0, atol=1e-5)
+        assert cmd.yaw == pytest.approx(p[2])
+    assert out.plan.status.startswith("solved")
+    assert abs(out.plan.delta_xc) < 1e-9
+
+
+def test_step_forward_moves_both_robots_along_the_axis():
+    mc, cfg = ModelConfig(), MpcConfig()
+    ctl = CentralMpc(mc, cfg)
+    theta = 0.5
+    p1, p2 = pair_at(theta)
+    d = np.array([math.cos(theta), math.sin(theta)])
+    off = rest_shift(ctl)
+    f1 = np.array(p1[:2]) + (off[0] + 0.03) * d  # both references 3 cm ahead
+    f2 = np.array(p2[:2]) + (off[1] + 0.03) * d
+    s1, s2 = steps_at(*f1), steps_at(*f2)
+    c1, c2 = np.array(p1[:2]), np.array(p2[:2])
+    for k in range(120):
+        out = ctl.step(c1, c2, s1, s2, 1.0, k * mc.T)
+        c1, c2 = out.commands[0].com, out.commands[1].com
+    # after 2 s both CoMs are within 2 mm of 3 cm ahead, no lateral drift
+    np.testing.assert_allclose(c1 - np.array(p1[:2]), 0.03 * d, atol=2e-3)
+    np.testing.assert_allclose(c2 - np.array(p2[:2]), 0.03 * d, atol=2e-3)
+
+
+def test_detected_jump_enters_state_and_offsets_reference():
+    mc, cfg = ModelConfig(), MpcConfig(reference_offset=True)
+    ctl = CentralMpc(mc, cfg)
+    p1, p2 = pair_at(0.0)
+    off = rest_shift(ctl)
+    s1 = steps_at(p1[0] + off[0], p1[1])
+    s2 = steps_at(p2[0] + off[1], p2[1])
+    out = ctl.step(p1, p2, s1, s2, 1.0, 0.0)
+    slipped = (out.commands[1].com[0] + 0.02, out.commands[1].com[1])
+    out = ctl.step(out.commands[0].com, slipped, s1, s2, 1.0, mc.T)
+    assert len(ctl.detected_errors) == 1
+    assert ctl.detected_errors[0][1] == 2
+    # with the offset, robot 2's reference follows its slipped feet: it is not pulled back
+    assert out.commands[1].com[0] >= slipped[0] - 1e-4
+
+
+def test_hold_returns_zero_velocity_safe_stop():
+    ctl = CentralMpc(ModelConfig(), MpcConfig())
+    p1, p2 = pair_at(0.3)
+    cmds = ctl.hold(com1=p1, com2=p2)
+    for c, p in zip(cmds, (p1, p2), strict=True):
+        assert c.safe_stop
+        np.testing.assert_allclose(c.com, p[:2])
+        np.testing.assert_allclose(c.com_vel, 0.0)
+
+
+def test_solver_failure_gives_safe_stop_not_exception():
+    cfg = MpcConfig(zmp_constraints=True, e_minus=0.03, e_plus=0.04)  # Δx_c = 0 infeasible now
+    ctl = CentralMpc(ModelConfig(), cfg)
+    p1, p2 = pair_at(0.0)
+    out = ctl.step(p1, p2, steps_at(p1[0], 0.0), steps_at(p2[0], 0.0), 1.0, 0.0)
+    assert out.plan.safe_stop
+    assert out.plan.status != "solved"
+    assert all(c.safe_stop for c in out.commands)
+
+
+def test_plan_converts_to_messages():
+    from common import messages as m
+
+    ctl = CentralMpc(ModelConfig(), MpcConfig())
+    p1, p2 = pair_at(0.0)
+    out = ctl.step(p1, p2, steps_at(p1[0], 0.0), steps_at(p2[0], 0.0), 1.0, 0.0)
+    h = m.header(0.0, 0, "central_mpc", 0)
+    plan = m.decode(m.encode(out.plan.to_message(h)), m.MpcPlan)
+    assert len(plan.com_pred) == 2 and len(plan.com_pred[0]) == ctl.N
+    cmd = m.decode(m.encode(out.commands[1].to_message(h)), m.ComCmd)
+    assert cmd.robot == 2
