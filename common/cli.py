@@ -14,7 +14,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "router": ("common.router", "run a Zenoh router (zenoh-python, router mode)"),
     "record": ("services.recorder.service", "record tandem/** to MCAP and stream to Rerun"),
     "replay": ("services.recorder.replay", "replay an MCAP run to Rerun or back onto the bus"),
-    "up": ("services.launcher", "start the whole deployment (router + all services)"),
+    "up": ("services.launcher.up", "start the whole deployment (router + all services)"),
     "planner": ("services.planner.service", "the lattice global planner + footstep planner"),
     "mpc": ("services.central_mpc.service", "the central ZMP-preview MPC"),
     "agent": ("services.robot_agent.service", "one robot agent (--robot 1|2)"),

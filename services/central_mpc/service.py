@@ -158,7 +158,7 @@ class MpcService:
                 s1.com, s2.com, footsteps[1], footsteps[2], mass, stamp, s1.com_vel, s2.com_vel
             )
             if out.plan.safe_stop:
-                reason = f"solver failed: {out.plan.status}"
+                reason = f"solver failed on tick {tick}: {out.plan.status}"
             else:
                 self._publish(stamp, tick, out.commands)
                 self.plan_pub.put(out.plan.to_message(self.plan_pub.header(stamp, tick)))
@@ -193,8 +193,15 @@ class MpcService:
         self.svc.counters["safe_stop_ticks"] += 1
         if reason != self._stop_reason:
             self._stop_reason = reason
-            self.svc.reject(self.svc.keys.state(1 if "1" in reason else 2), b"", f"safe stop: {reason}")
+            self.svc.reject(self._culprit(reason), b"", f"safe stop: {reason}")
         self.mpc.reset()
+
+    def _culprit(self, reason: str) -> str:
+        """The key whose input caused a safe stop (the plan key for a solver failure)."""
+        for i in (1, 2):
+            if f"robot {i}" in reason or f"robot_agent.{i}" in reason:
+                return self.svc.keys.state(i)
+        return self.svc.keys.mpc_plan
 
     def _publish(self, stamp: float, tick: int, commands: tuple[ComCommand, ComCommand]) -> None:
         for cmd in commands:

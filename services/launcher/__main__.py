@@ -1,0 +1,3 @@
+from services.launcher.up import main
+
+raise SystemExit(main())

@@ -1,0 +1,103 @@
+"""The same controllers composed in one process, without the bus.
+
+Tick k here does what the deployment's processes do, in the same order and with the same
+data (see the services' docstrings):
+
+1. the world gives each robot's sensors and the truth of tick k;
+2. each agent steps on its own sensors and its partner's state of tick k − 1;
+3. the MPC steps on both states and footsteps of tick k, with the summed mass shares;
+4. the world applies the CoM, arm and footstep commands and steps to k + 1.
+
+It is the peer of the bus benchmark (bus overhead = the ratio of the two speeds), and a
+fast closed loop for tuning and for tests of the controllers against MuJoCo physics.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from common import config as cfg
+from common import messages as m
+from services.central_mpc.controller import CentralMpc
+from services.planner.footsteps import plan_footsteps
+from services.planner.search import Planner
+from services.robot_agent.agent import RobotAgent
+from services.simulator.sim import SimWorld
+
+
+@dataclass
+class TickRecord:
+    truth: m.Truth
+    states: dict[int, m.RobotState]
+    plan: m.MpcPlan | None
+
+
+@dataclass
+class Composition:
+    """World, two agents, the MPC and the planner in one process."""
+
+    scenario: cfg.Scenario
+    world: SimWorld = field(init=False)
+    agents: dict[int, RobotAgent] = field(init=False)
+    mpc: CentralMpc = field(init=False)
+    planner: Planner = field(init=False)
+
+    def __post_init__(self) -> None:
+        s = self.scenario
+        self.world = SimWorld(s)
+        self.agents = {i: RobotAgent(i, s) for i in (1, 2)}
+        self.mpc = CentralMpc(s.model, s.mpc, s.gait)
+        self.planner = Planner(s)
+        self._states: dict[int, m.RobotState | None] = {1: None, 2: None}
+
+    def send_goal(self, goal: tuple[float, float, float]) -> int:
+        """Plan from the scenario's start (as the planner does before any state); steps."""
+        start = self.scenario.world.start
+        result = self.planner.plan((start.x, start.y, start.yaw), goal)
+        steps = plan_footsteps(result.poses, self.scenario, self.planner.map)
+        for i in (1, 2):
+            self.agents[i].set_footsteps(steps[i - 1], self.world.time)
+        return len(steps[0])
+
+    def tick(self) -> TickRecord:
+        w = self.world
+        sensors = {i: w.sensors(i) for i in (1, 2)}
+        truth = w.truth()
+        previous = dict(self._states)
+        outs = {}
+        for i in (1, 2):
+            reading = sensors[i]
+            if reading is None:
+                continue  # dropout: no sensors, no agent tick
+            outs[i] = self.agents[i].step(reading, previous[2 if i == 1 else 1])
+            self._states[i] = outs[i].state
+        plan = None
+        com: dict[int, m.ComCmd] = {}
+        if len(outs) == 2:
+            s1, s2 = outs[1].state, outs[2].state
+            out = self.mpc.step(
+                s1.com, s2.com, outs[1].footsteps.steps, outs[2].footsteps.steps,
+                s1.mass_share + s2.mass_share, truth.header.stamp, s1.com_vel, s2.com_vel,
+            )
+            header = m.Header(stamp=truth.header.stamp, tick=truth.header.tick, sender="mpc", seq=0)
+            com = {c.robot: c.to_message(header) for c in out.commands}
+            plan = out.plan.to_message(header)
+        w.step(
+            com,
+            {i: o.arm_cmd for i, o in outs.items()},
+            {i: list(o.footsteps.steps) for i, o in outs.items()},
+        )
+        return TickRecord(truth, {i: o.state for i, o in outs.items()}, plan)
+
+    def run(
+        self, ticks: int, on_tick: Callable[[TickRecord], bool | None] | None = None
+    ) -> list[TickRecord]:
+        """Run ``ticks`` ticks; ``on_tick`` returning True stops early."""
+        records = []
+        for _ in range(ticks):
+            rec = self.tick()
+            records.append(rec)
+            if on_tick is not None and on_tick(rec):
+                break
+        return records

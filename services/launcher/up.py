@@ -1,0 +1,353 @@
+"""``tandem up``: the whole deployment as separate OS processes on one machine.
+
+    tandem up [--scenario FILE] [--lockstep|--realtime] [--rerun spawn|serve|save|none]
+              [--goal X,Y,YAW] [--exit-on-goal] [--timeout S]
+
+Starts the router, the recorder, the planner, the MPC, both agents and the simulator, each
+its own process reaching the others only through the router; waits until each one's
+liveliness token is up; prints their logs with a coloured prefix and a progress line;
+sends the goal (``--goal``, else the scenario's); stops everything cleanly on Ctrl-C (or
+when the goal is reached with ``--exit-on-goal``, or after ``--timeout`` wall seconds).
+
+If a service dies, the launcher says which one with its last log lines, lets the others
+run their safe stop for a moment, stops them (the recorder finishes its file) and exits 1.
+At the end it prints the run's summary from the MCAP (:mod:`services.recorder.analysis`).
+
+Exit status: 0 goal reached (or stopped by the user), 1 a service died or failed to start,
+2 the timeout passed before the goal was reached.
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import math
+import os
+import re
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from common import config as cfg
+from common import messages as m
+from common.bus import Bus, BusConfig
+from common.pair import wrap_angle
+from services.recorder.analysis import analyse
+
+COLOURS = {
+    "router": "37", "recorder": "35", "planner": "36", "central_mpc": "33",
+    "robot_agent.1": "34", "robot_agent.2": "32", "simulator": "31", "launcher": "1",
+}
+WIDTH = max(len(name) for name in COLOURS)
+
+
+@dataclass
+class Child:
+    name: str
+    argv: list[str]
+    popen: subprocess.Popen | None = None
+    tail: collections.deque[str] = field(default_factory=lambda: collections.deque(maxlen=30))
+    stopping: bool = False
+
+
+class Console:
+    """Prefixed, coloured lines from every process (colour only on a terminal)."""
+
+    def __init__(self, quiet: bool = False) -> None:
+        self.colour = sys.stdout.isatty() and os.environ.get("NO_COLOR") is None
+        self.quiet = quiet
+        self._lock = threading.Lock()
+
+    def line(self, name: str, text: str) -> None:
+        prefix = f"[{name.ljust(WIDTH)}]"
+        if self.colour:
+            prefix = f"\033[{COLOURS.get(name, '0')}m{prefix}\033[0m"
+        with self._lock:
+            print(f"{prefix} {text}", flush=True)
+
+
+class Deployment:
+    """Starts, watches and stops the processes of one run."""
+
+    def __init__(self, args: argparse.Namespace, scenario_path: Path) -> None:
+        self.args = args
+        self.scenario = cfg.load_scenario(scenario_path)
+        self.console = Console()
+        self.endpoint = args.endpoint or f"tcp/127.0.0.1:{args.port}"
+        self.root = args.root or os.environ.get("TANDEM_ROOT", "tandem")
+        self.env = {
+            **os.environ,
+            "TANDEM_ZENOH_CONNECT": self.endpoint,
+            "TANDEM_ROOT": self.root,
+            "PYTHONUNBUFFERED": "1",
+        }
+        self.goal = self._goal()
+        py = [sys.executable, "-m"]
+        scen = ["--scenario", str(scenario_path)]
+        rerun = ["--rerun", *args.rerun]
+        sim_mode = ["--realtime"] if args.realtime else []
+        self.children = [
+            Child("router", [*py, "common.router", "--listen", self.endpoint]),
+            Child("recorder", [*py, "services.recorder", "--out", str(args.out), *scen, *rerun]),
+            Child("planner", [*py, "services.planner", *scen]),
+            Child("central_mpc", [*py, "services.central_mpc", *scen]),
+            Child("robot_agent.1", [*py, "services.robot_agent", "--robot", "1", *scen]),
+            Child("robot_agent.2", [*py, "services.robot_agent", "--robot", "2", *scen]),
+            Child(
+                "simulator",
+                [*py, "services.simulator", *scen, *sim_mode,
+                 *(["--wait-for-plan"] if self.goal and not args.realtime else [])],
+            ),
+        ]
+        self.mcap: Path | None = None
+        self.dead: Child | None = None
+        self._progress: dict[str, object] = {}
+        self._goal_reached_at: float | None = None
+
+    def _goal(self) -> tuple[float, float, float] | None:
+        if self.args.goal:
+            try:
+                x, y, yaw = (float(v) for v in self.args.goal.split(","))
+            except ValueError:
+                raise SystemExit(f"tandem up: --goal wants X,Y,YAW, got {self.args.goal!r}") from None
+            return (x, y, yaw)
+        g = self.scenario.world.goal
+        return (g.x, g.y, g.yaw) if g else None
+
+    # -- processes ---------------------------------------------------------------------------
+
+    def start(self, child: Child) -> None:
+        child.popen = subprocess.Popen(
+            child.argv, env=self.env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+            text=True, bufsize=1, start_new_session=True,  # Ctrl-C reaches us, not them
+        )
+        threading.Thread(target=self._pump, args=(child,), daemon=True).start()
+
+    def _pump(self, child: Child) -> None:
+        assert child.popen is not None and child.popen.stdout is not None
+        for raw in child.popen.stdout:
+            text = raw.rstrip("\n")
+            child.tail.append(text)
+            if self.mcap is None and child.name == "recorder":
+                found = re.search(r"msg=recording file=(\S+)", text)
+                if found:
+                    self.mcap = Path(found.group(1))
+            if not self.args.quiet or "level=warning" in text or "level=error" in text:
+                self.console.line(child.name, text)
+
+    def _wait_port(self, timeout: float) -> None:
+        host, port = self.endpoint.split("/", 1)[1].rsplit(":", 1)
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            with socket.socket() as s:
+                if s.connect_ex((host, int(port))) == 0:
+                    return
+            self._check_children()
+            time.sleep(0.1)
+        raise RuntimeError(f"router did not listen on {self.endpoint}")
+
+    def _check_children(self) -> None:
+        for child in self.children:
+            if child.popen is not None and child.popen.poll() is not None and not child.stopping:
+                self.dead = child
+                raise ChildDied(child)
+
+    def stop_all(self) -> None:
+        """SIGINT to every service (router last), then wait; SIGKILL stragglers."""
+        for child in reversed(self.children[1:]):
+            self._signal(child, signal.SIGINT)
+        for child in reversed(self.children[1:]):
+            self._wait(child, 30.0)
+        self._signal(self.children[0], signal.SIGINT)
+        self._wait(self.children[0], 10.0)
+
+    def _signal(self, child: Child, sig: int) -> None:
+        child.stopping = True
+        if child.popen is not None and child.popen.poll() is None:
+            child.popen.send_signal(sig)
+
+    def _wait(self, child: Child, timeout: float) -> None:
+        if child.popen is None:
+            return
+        try:
+            child.popen.wait(timeout)
+        except subprocess.TimeoutExpired:
+            self.console.line("launcher", f"{child.name} did not stop in {timeout:.0f} s: killing it")
+            child.popen.kill()
+            child.popen.wait()
+
+    # -- the run -----------------------------------------------------------------------------
+
+    def up(self, bus_factory: type[Bus] = Bus) -> int:
+        say = lambda text: self.console.line("launcher", text)  # noqa: E731
+        self.start(self.children[0])
+        self._wait_port(15.0)
+        say(f"router up at {self.endpoint}, key root {self.root!r}")
+        with bus_factory(BusConfig(connect=(self.endpoint,), root=self.root), sender="launcher") as bus:
+            self._watch(bus)
+            for child in self.children[1:]:
+                self.start(child)
+                self._wait_alive(bus, child, timeout=self.args.start_timeout)
+                say(f"{child.name} is up")
+            if self.goal is not None:
+                time.sleep(0.3)  # the subscriptions of the last service reach the router
+                bus.put(bus.keys.goal, m.Goal(x=self.goal[0], y=self.goal[1], yaw=self.goal[2]))
+                say(f"goal sent: x={self.goal[0]} y={self.goal[1]} yaw={self.goal[2]}")
+            else:
+                say("no goal in the scenario: send one with the zenoh CLI (see README)")
+            return self._supervise()
+
+    def _wait_alive(self, bus: Bus, child: Child, timeout: float) -> None:
+        deadline = time.monotonic() + timeout
+        key = bus.keys.alive(child.name)
+        while time.monotonic() < deadline:
+            self._check_children()
+            if bus.alive(key, timeout=0.5):
+                return
+            time.sleep(0.1)
+        raise RuntimeError(f"{child.name} did not come up within {timeout:.0f} s")
+
+    def _watch(self, bus: Bus) -> None:
+        """Keep the latest truth and states for the progress line and --exit-on-goal."""
+        keys = bus.keys
+        bus.subscribe(keys.truth, m.Truth, lambda _k, t: self._progress.__setitem__("truth", t),
+                      lambda *a: None)
+        for i in (1, 2):
+            bus.subscribe(keys.state(i), m.RobotState,
+                          lambda _k, s: self._progress.__setitem__(f"state{s.robot}", s),
+                          lambda *a: None)
+
+    def _goal_error(self) -> tuple[float, float] | None:
+        truth = self._progress.get("truth")
+        if self.goal is None or not isinstance(truth, m.Truth):
+            return None
+        x, y, yaw = truth.table
+        return math.hypot(x - self.goal[0], y - self.goal[1]), abs(wrap_angle(yaw - self.goal[2]))
+
+    def _supervise(self) -> int:
+        args = self.args
+        started = time.monotonic()
+        last_print = 0.0
+        tol_xy = self.scenario.planner.goal_tolerance_xy
+        tol_yaw = self.scenario.planner.goal_tolerance_yaw
+        while True:
+            self._check_children()
+            now = time.monotonic()
+            error = self._goal_error()
+            if now - last_print >= args.progress_every:
+                last_print = now
+                self._print_progress(error)
+            if args.exit_on_goal and error is not None and self._at_rest(error, tol_xy, tol_yaw):
+                self.console.line("launcher", "goal reached")
+                return 0
+            if args.timeout and now - started > args.timeout:
+                self.console.line("launcher", f"timeout of {args.timeout:.0f} s passed")
+                return 2
+            time.sleep(0.1)
+
+    def _at_rest(self, error: tuple[float, float], tol_xy: float, tol_yaw: float) -> bool:
+        """Within the goal tolerance with both agents done walking, for 1 s of sim time."""
+        truth = self._progress["truth"]
+        assert isinstance(truth, m.Truth)
+        states = [self._progress.get(f"state{i}") for i in (1, 2)]
+        resting = all(isinstance(s, m.RobotState) and not s.walking for s in states)
+        if error[0] <= tol_xy and error[1] <= tol_yaw and resting:
+            if self._goal_reached_at is None:
+                self._goal_reached_at = truth.header.stamp
+            return truth.header.stamp - self._goal_reached_at >= 1.0
+        self._goal_reached_at = None
+        return False
+
+    def _print_progress(self, error: tuple[float, float] | None) -> None:
+        truth = self._progress.get("truth")
+        if not isinstance(truth, m.Truth):
+            return
+        states = [self._progress.get(f"state{i}") for i in (1, 2)]
+        fsm = "/".join(str(s.fsm_state) if isinstance(s, m.RobotState) else "-" for s in states)
+        dist = "" if error is None else f"  to goal {error[0]:.2f} m {math.degrees(error[1]):.0f}°"
+        self.console.line(
+            "launcher", f"sim {truth.header.stamp:7.2f} s  tick {truth.header.tick}{dist}  FSM {fsm}"
+        )
+
+
+class ChildDied(RuntimeError):
+    def __init__(self, child: Child) -> None:
+        assert child.popen is not None
+        super().__init__(f"{child.name} exited with status {child.popen.returncode}")
+        self.child = child
+
+
+def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.ArgumentParser:
+    parser = parser or argparse.ArgumentParser(prog="tandem up", description=__doc__,
+                                               formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--scenario", type=Path, default=cfg.DEFAULT_SCENARIO)
+    mode = parser.add_mutually_exclusive_group()
+    mode.add_argument("--lockstep", action="store_true", help="deterministic lockstep (default)")
+    mode.add_argument("--realtime", action="store_true", help="pace on the wall clock")
+    parser.add_argument("--rerun", nargs="+", default=["none"], metavar="MODE",
+                        help="spawn | serve | save FILE | connect URL | none (default none)")
+    parser.add_argument("--goal", help="X,Y,YAW (m, m, rad); default: the scenario's goal")
+    parser.add_argument("--exit-on-goal", action="store_true", help="stop once the goal is reached")
+    parser.add_argument("--timeout", type=float, default=0.0, help="wall seconds, 0 = none")
+    parser.add_argument("--out", type=Path, default=Path("runs"), help="where the MCAP goes")
+    parser.add_argument("--port", type=int, default=7447, help="router port on 127.0.0.1")
+    parser.add_argument("--endpoint", help="router endpoint (overrides --port)")
+    parser.add_argument("--root", help="key root (default tandem)")
+    parser.add_argument("--start-timeout", type=float, default=60.0)
+    parser.add_argument("--progress-every", type=float, default=2.0, help="wall s between progress lines")
+    parser.add_argument("--quiet", action="store_true", help="only warnings and errors of services")
+    return parser
+
+
+def run(args: argparse.Namespace) -> int:
+    deployment = Deployment(args, args.scenario)
+    say = lambda text: deployment.console.line("launcher", text)  # noqa: E731
+    signal.signal(signal.SIGTERM, lambda *_: _raise_interrupt())  # like Ctrl-C
+    status = 0
+    try:
+        status = deployment.up()
+    except KeyboardInterrupt:
+        say("Ctrl-C: stopping every service")
+    except ChildDied as died:
+        status = 1
+        say(f"SERVICE DIED: {died}; its last lines:")
+        for text in died.child.tail:
+            say(f"  | {text}")
+        time.sleep(args.grace)  # let the others run their safe stop, on the record
+    except RuntimeError as exc:
+        status = 1
+        say(f"start-up failed: {exc}")
+    finally:
+        deployment.stop_all()
+    if deployment.mcap is not None and deployment.mcap.exists():
+        report = analyse(deployment.mcap)
+        say("summary:")
+        for text in report.lines():
+            say(f"  {text}")
+        say(f"  MCAP: {deployment.mcap}")
+        if status == 0 and deployment.goal is not None and args.exit_on_goal:
+            sc = deployment.scenario.planner
+            if not report.reached(sc.goal_tolerance_xy, sc.goal_tolerance_yaw):
+                status = 2
+    if deployment.dead is not None:
+        say(f"dead service: {deployment.dead.name}")
+    return status
+
+
+def _raise_interrupt() -> None:
+    raise KeyboardInterrupt
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    parser.add_argument("--grace", type=float, default=3.0, help=argparse.SUPPRESS)
+    return run(parser.parse_args(argv))
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
