@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import threading
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -42,6 +43,7 @@ class MpcService:
         self._alive = {1: False, 2: False}
         self._last_done = -1
         self._done_clock: m.Clock | None = None
+        self._standing: tuple[ComCommand, ComCommand] | None = None
         self._stop_reason = ""
         self._user_stop = False
         self._rebuild = False
@@ -140,7 +142,11 @@ class MpcService:
             if self._rebuild:
                 self._rebuild = False
                 self.mpc = self._controller(self.svc.scenario)
-            self.control(clock.header.stamp, tick, states, footsteps, alive)
+            try:
+                self.control(clock.header.stamp, tick, states, footsteps, alive)
+            except Exception as exc:  # never die mid-run: hold, and say why
+                self.svc.log.error("control failed", tick=tick, reason=repr(exc))
+                self._safe_stop(clock.header.stamp, tick, states, f"control failed: {exc!r}")
 
     def control(
         self,
@@ -151,12 +157,16 @@ class MpcService:
         alive: dict[int, bool],
     ) -> None:
         reason = self._unsafe(tick, states, alive)
+        if reason is None and not (footsteps[1] and footsteps[2]):
+            self._stand(stamp, tick, states)  # no plan yet: stand where we are
+            return
         if reason is None and not self._user_stop:
             s1, s2 = states[1], states[2]
             mass = s1.mass_share + s2.mass_share
             out = self.mpc.step(
                 s1.com, s2.com, footsteps[1], footsteps[2], mass, stamp, s1.com_vel, s2.com_vel
             )
+            self._standing = None
             if out.plan.safe_stop:
                 reason = f"solver failed on tick {tick}: {out.plan.status}"
             else:
@@ -180,6 +190,19 @@ class MpcService:
             if silent > self.svc.scenario.mpc.stale_ticks:
                 return f"robot {i} silent for {silent} ticks"
         return None
+
+    def _stand(self, stamp: float, tick: int, states: dict[int, m.RobotState]) -> None:
+        """Hold both CoMs where they were when standing began: no footsteps to walk.
+
+        The hold point is latched: re-reading it from the (drifting) odometry every tick
+        would make the robots chase their own estimate.
+        """
+        if self._standing is None:
+            self.mpc.reset()
+            held = self.mpc.hold(None, states[1].com[:2], states[2].com[:2])
+            self._standing = tuple(replace(c, safe_stop=False) for c in held)  # type: ignore[assignment]
+        assert self._standing is not None
+        self._publish(stamp, tick, self._standing)
 
     def _safe_stop(
         self, stamp: float, tick: int, states: dict[int, m.RobotState], reason: str

@@ -110,6 +110,8 @@ class Deployment:
         self._goal_reached_at: float | None = None
 
     def _goal(self) -> tuple[float, float, float] | None:
+        if self.args.no_goal:
+            return None
         if self.args.goal:
             try:
                 x, y, yaw = (float(v) for v in self.args.goal.split(","))
@@ -292,6 +294,7 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
     parser.add_argument("--rerun", nargs="+", default=["none"], metavar="MODE",
                         help="spawn | serve | save FILE | connect URL | none (default none)")
     parser.add_argument("--goal", help="X,Y,YAW (m, m, rad); default: the scenario's goal")
+    parser.add_argument("--no-goal", action="store_true", help="send no goal: wait for one")
     parser.add_argument("--exit-on-goal", action="store_true", help="stop once the goal is reached")
     parser.add_argument("--timeout", type=float, default=0.0, help="wall seconds, 0 = none")
     parser.add_argument("--out", type=Path, default=Path("runs"), help="where the MCAP goes")
