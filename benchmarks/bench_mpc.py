@@ -4,12 +4,14 @@
 
 The ticks are those of a closed-loop walk of the linear model (Fig. 10 scenario: robot 2
 takes two longer steps, default Δx_c bounds ±5 cm active in the horizon tail), recorded
-once; every solver then replays the identical QPs (same P, c, A, b, G, h):
+once; every solver then replays the identical soft-bounded QPs (same P, c, A, b, G, h):
 
 - ``piqp``: services.central_mpc.qp.AxisQp, PIQP sparse, set up once, ``update`` per tick;
-- ``piqp_screened``: the controller's path (closed form first, PIQP only if a bound binds);
-- ``osqp``: OSQP on the same sparse QP, set up once, ``update`` + warm start per tick;
-- ``proxqp``: ProxQP sparse on the same QP, set up once, ``update`` per tick;
+- ``controller``: the controller's path (AxisMpc: closed form; if a bound binds, the
+  certified condensed active-set solve, warm-started; PIQP only if that does not certify);
+- ``osqp``: OSQP on the same sparse QP with hard bounds (same solution, see ``hard``),
+  set up once, ``update`` + warm start per tick;
+- ``proxqp``: ProxQP sparse on the same hard-bounded QP, set up once, ``update`` per tick;
 - ``closed_form``: the prefactored unconstrained solve (the floor; ignores the bounds).
 
 "Build" (the per-tick vectors) is included in every figure. Both axes = sagittal +
@@ -30,7 +32,7 @@ import scipy.sparse as sp
 
 from common.config import ModelConfig, MpcConfig
 from services.central_mpc.axis_mpc import AxisMpc
-from services.central_mpc.qp import AxisQp
+from services.central_mpc.qp import AxisQp, QpData
 from services.central_mpc.simulation import WalkSpec, pace_footsteps
 from services.central_mpc.zmp_reference import zmp_reference
 
@@ -73,15 +75,24 @@ def solvers(mc: ModelConfig, cfg: MpcConfig, axis: str) -> dict[str, Callable]:
     build = AxisQp(piqp_qp.model, cfg)
     state: dict[str, object] = {}
 
-    def osqp_solve(x0: np.ndarray, ref: np.ndarray) -> np.ndarray:
+    def hard(x0: np.ndarray, ref: np.ndarray) -> QpData:
+        """The QP with hard bounds (slack columns/rows dropped): every recorded tick is
+        feasible and the penalty exact, so the solution is the same; OSQP cannot converge
+        on the slacks' linear cost (lateral axis: max_iter at eps 1e-6)."""
         d = build.qp_data(x0, ref)
+        n, nr = build.n_stage, build.n_rows
+        return QpData(d.P[:n, :n], d.c[:n], d.A[:, :n], d.b, d.G[:nr, :n],
+                      d.h_l[nr:2 * nr], d.h_u[:nr])
+
+    def osqp_solve(x0: np.ndarray, ref: np.ndarray) -> np.ndarray:
+        d = hard(x0, ref)
         lo = np.concatenate([d.b, d.h_l])
         hi = np.concatenate([d.b, d.h_u])
         if "osqp" not in state:
             o = osqp.OSQP()
             o.setup(sp.triu(d.P, format="csc"), d.c, sp.vstack([d.A, d.G], format="csc"), lo,
                     hi, eps_abs=1e-6, eps_rel=1e-6, verbose=False, warm_starting=True,
-                    polishing=True)
+                    polishing=True, max_iter=50000)
             state["osqp"] = o
         o = state["osqp"]
         o.update(q=d.c, l=lo, u=hi)  # type: ignore[attr-defined]
@@ -91,7 +102,7 @@ def solvers(mc: ModelConfig, cfg: MpcConfig, axis: str) -> dict[str, Callable]:
         return r.x
 
     def prox_solve(x0: np.ndarray, ref: np.ndarray) -> np.ndarray:
-        d = build.qp_data(x0, ref)
+        d = hard(x0, ref)
         h_l = np.maximum(d.h_l, -1e20)
         h_u = np.minimum(d.h_u, 1e20)
         if "prox" not in state:
@@ -110,7 +121,7 @@ def solvers(mc: ModelConfig, cfg: MpcConfig, axis: str) -> dict[str, Callable]:
 
     return {
         "piqp": lambda x0, ref: piqp_qp.solve(x0, ref),
-        "piqp_screened": lambda x0, ref: screened.solve(x0, ref),
+        "controller": lambda x0, ref: screened.solve(x0, ref),
         "osqp": osqp_solve,
         "proxqp": prox_solve,
         "closed_form": lambda x0, ref: closed.unconstrained(x0, ref),
@@ -142,9 +153,10 @@ def main(argv: list[str] | None = None) -> int:
     import os
 
     print(f"machine: nproc={os.cpu_count()} cpu={cpu!r} python={platform.python_version()}")
-    print(f"problem: N = {rec['sagittal'][0][1].shape[0]} (N·T = {cfg.horizon_s} s at "
-          f"{1 / mc.T:.0f} Hz), 576 variables, 432 equalities, 72 inequalities per axis; "
-          f"{ticks} ticks")
+    q = AxisQp(AxisMpc(mc, cfg, "sagittal").model, cfg)
+    print(f"problem: N = {q.N} (N·T = {cfg.horizon_s} s at {1 / mc.T:.0f} Hz), "
+          f"{q._P.shape[0]} variables ({q.n_rows} slacks), {q._A.shape[0]} equalities, "
+          f"{q._G.shape[0]} inequality rows per axis; {ticks} ticks")
     print(f"{'solver':<15}{'1 axis p50':>12}{'p99':>10}{'2 axes p50':>12}{'p99':>10}  ms")
     for name, r in results.items():
         o, b = r["one_axis"] * 1e3, r["both_axes"] * 1e3
@@ -155,8 +167,14 @@ def main(argv: list[str] | None = None) -> int:
         ratio = np.percentile(results[peer]["both_axes"], 50) / piqp_b
         print(f"ratio {peer}/piqp (both axes, p50): {ratio:.2f}")
     ratio = np.percentile(results["osqp"]["both_axes"], 50) / np.percentile(
-        results["piqp_screened"]["both_axes"], 50)
-    print(f"ratio osqp/piqp_screened (both axes, p50): {ratio:.2f}")
+        results["controller"]["both_axes"], 50)
+    print(f"ratio osqp/controller (both axes, p50): {ratio:.2f}")
+    ctl = sv["sagittal"]["controller"]
+    paths: dict[str, int] = {}
+    for x0, ref in rec["sagittal"]:
+        st = ctl(x0, ref).status  # type: ignore[attr-defined]
+        paths[st] = paths.get(st, 0) + 1
+    print(f"controller paths (sagittal): {paths}")
     # mass update cost: a new model (gains + QP values) vs a cached one
     mpc = AxisMpc(mc, cfg, "sagittal")
     t0 = time.perf_counter()

@@ -4,8 +4,8 @@
 the far corner, 2.5 cm cells and 16 headings (the defaults). Map/lattice construction is
 timed separately from planning (the service builds it once per scenario).
 
-Modes: optimal A* (heuristic weight 1) and weighted A* (w = 1.1, cost within 10 % of the
-optimum). Peer, measured in the same run on the same maps: the same search with a
+Modes: optimal A* (heuristic weight 1) and weighted A* (w = 1.1 and 1.5: cost within 10 %
+and 50 % of the optimum). Peer, measured in the same run on the same maps: the same search with a
 2-D-only heuristic (the obstacle-aware distance term without the heading term); with
 ``--dijkstra`` also plain Dijkstra (zero heuristic) on the first map.
 
@@ -22,7 +22,7 @@ import time
 import msgspec
 import numpy as np
 
-from common.config import Box, Cylinder, Scenario, WorldConfig
+from common.config import Box, Cylinder, Scenario, WorldConfig, load_scenario
 from services.planner.errors import PlanningError
 from services.planner.search import Planner
 
@@ -44,8 +44,10 @@ def random_scenario(seed: int, n_obstacles: int = 30, size: float = 10.0) -> Sce
                                  size_x=float(sx), size_y=float(sy)))
         else:
             obstacles.append(Cylinder(x=float(x), y=float(y), radius=float(rng.uniform(0.1, 0.35))))
-    world = WorldConfig(size_x=size, size_y=size, obstacles=obstacles)
-    return msgspec.structs.replace(Scenario(), world=world, name=f"bench-{seed}")
+    # The default scenario's pair and table (L = 0.8 m), on the random world.
+    base = load_scenario()
+    world = WorldConfig(size_x=size, size_y=size, obstacles=obstacles, table=base.world.table)
+    return msgspec.structs.replace(base, world=world, name=f"bench-{seed}")
 
 
 def _pct(values: list[float], q: float) -> float:
@@ -58,6 +60,7 @@ MODES = (
     ("peer: A* optimal, 2-D only", "distance", 1.0),
     ("A* w=1.1 (cost <= 1.1 opt)", "full", 1.1),
     ("peer: A* w=1.1, 2-D only", "distance", 1.1),
+    ("A* w=1.5 (cost <= 1.5 opt)", "full", 1.5),
 )
 
 
@@ -119,9 +122,13 @@ def main(argv: list[str] | None = None) -> int:
         if times[a] and times[b]:
             print(f"ratio [{b}] / [{a}]: time p50 x{_pct(times[b], 50) / _pct(times[a], 50):.2f},"
                   f" expansions p50 x{statistics.median(exps[b]) / statistics.median(exps[a]):.2f}")
-    if costs[MODES[0][0]] and costs[MODES[2][0]]:
-        excess = max(w / o for w, o in zip(costs[MODES[2][0]], costs[MODES[0][0]], strict=True))
-        print(f"w=1.1 cost / optimal cost: max x{excess:.3f}; failures {failures}")
+    for k in (2, 4):
+        if costs[MODES[0][0]] and costs[MODES[k][0]]:
+            excess = max(
+                w / o for w, o in zip(costs[MODES[k][0]], costs[MODES[0][0]], strict=True)
+            )
+            print(f"[{MODES[k][0]}] cost / optimal cost: max x{excess:.3f}")
+    print(f"failures {failures}")
     return 0 if failures == 0 else 1
 
 

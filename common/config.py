@@ -84,9 +84,20 @@ class MpcConfig(Section, kw_only=True):
     """A robot silent for more than this many ticks triggers a safe stop."""
     mass_change_threshold: float = 0.05
     """Rebuild the model when the estimated mass moves by more than this, kg."""
-    jump_threshold: float = 0.005
-    """A measured CoM this far from the predicted one is a detected position error, m
-    (the state jumps to the measurement and, with reference_offset, the reference shifts)."""
+    bound_slack_weight: float = 10.0
+    """L1 penalty ρ on the slack of the soft bounds (eq. 20, ZMP-in-support), 1/m. Exact:
+    while the hard problem is feasible and its multipliers stay below ρ, the soft solution
+    is the hard one."""
+    jump_threshold: float = 0.015
+    """A sudden change this large of the measured-minus-predicted CoM is a detected position
+    error, m (the state jumps by it and, with reference_offset, the reference shifts).
+    Well above the odometry noise (sim.odometry_noise = 2 mm per axis: the former 5 mm was
+    exceeded by noise alone on 4 % of ticks, and every such false detection jumped the state
+    and shifted the ZMP reference for good)."""
+    drift_time_constant: float = 3.0
+    """Time constant of the slow part of measured − predicted CoM (odometry drift), s: it is
+    tracked and not taken as a position error (the commands live in the robot's own frame,
+    so following the drift would move the real CoM off its feet)."""
 
 
 class GaitConfig(Section, kw_only=True):

@@ -114,13 +114,31 @@ def test_hold_returns_zero_velocity_safe_stop():
         np.testing.assert_allclose(c.com_vel, 0.0)
 
 
-def test_solver_failure_gives_safe_stop_not_exception():
-    cfg = MpcConfig(zmp_constraints=True, e_minus=0.03, e_plus=0.04)  # Δx_c = 0 infeasible now
+def test_state_outside_the_delta_bound_is_solved_not_safe_stopped():
+    # Δx_c = 0 now, eq. 20 asks 3-4 cm: infeasible as a hard bound at k+1, soft here
+    cfg = MpcConfig(zmp_constraints=True, e_minus=0.03, e_plus=0.04)
     ctl = CentralMpc(ModelConfig(), cfg)
     p1, p2 = pair_at(0.0)
     out = ctl.step(p1, p2, steps_at(p1[0], 0.0), steps_at(p2[0], 0.0), 1.0, 0.0)
+    assert not out.plan.safe_stop
+    assert out.plan.status.startswith("solved")
+    assert out.plan.sagittal.violation > 0.02  # k+1 cannot be inside yet
+    assert out.plan.sagittal.delta_xc[-1] >= cfg.e_minus - 1e-9  # inside by the horizon end
+
+
+def test_solver_failure_gives_safe_stop_not_exception(monkeypatch):
+    from services.central_mpc.axis_mpc import AxisMpc
+    from services.central_mpc.qp import MpcSolveError
+
+    def fail(*_a, **_k):
+        raise MpcSolveError("PIQP_MAX_ITER_REACHED")
+
+    ctl = CentralMpc(ModelConfig(), MpcConfig())
+    monkeypatch.setattr(AxisMpc, "solve", fail)
+    p1, p2 = pair_at(0.0)
+    out = ctl.step(p1, p2, steps_at(p1[0], 0.0), steps_at(p2[0], 0.0), 1.0, 0.0)
     assert out.plan.safe_stop
-    assert out.plan.status != "solved"
+    assert out.plan.status == "PIQP_MAX_ITER_REACHED"
     assert all(c.safe_stop for c in out.commands)
 
 

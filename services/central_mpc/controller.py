@@ -5,9 +5,12 @@ Per tick (section 6, Fig. 14):
 1. θ = heading from robot 1's CoM to robot 2's (the carrying axis, common.pair).
 2. State of each robot: the prediction of the previous solve (the MPC's own model, as in
    the paper). With ``mpc.measured_feedback`` the measured CoM replaces it every tick.
-   Otherwise a measurement farther than ``mpc.jump_threshold`` from the prediction is a
-   detected position error: the state jumps to the measurement, and with
-   ``mpc.reference_offset`` the already-planned ZMP reference shifts by the error at once.
+   Otherwise a *sudden* change larger than ``mpc.jump_threshold`` of the innovation
+   (measured − predicted CoM) is a detected position error: the state jumps by it, and with
+   ``mpc.reference_offset`` the already-planned ZMP reference shifts by it at once. The slow
+   part of the innovation (odometry drift, time constant ``mpc.drift_time_constant``) is
+   tracked and never taken as an error: the odometry noise and drift are sensing errors,
+   and jumping the state to them moved the commanded (real) CoM off its feet.
 3. Mass update: both axis models follow the carried-mass estimate (threshold).
 4. Both axes are solved in the carrying-axis frame: sagittal (coupled through K1, K2, L)
    and lateral (coupled through K_lateral, L = 0).
@@ -125,6 +128,8 @@ class CentralMpc:
         self.T = model_cfg.T
         self.offsets = (ReferenceOffset(), ReferenceOffset())
         self._state: list[_RobotState] | None = None
+        self._bias = [np.zeros(2), np.zeros(2)]
+        """Slow part of measured − predicted CoM per robot (odometry drift), m, world."""
         self.detected_errors: list[tuple[float, int, Array]] = []
         """(sim time, robot, error m world) of every detected position error."""
 
@@ -132,6 +137,7 @@ class CentralMpc:
         """Forget the predicted state and the reference offsets (next step starts afresh)."""
         self._state = None
         self.offsets = (ReferenceOffset(), ReferenceOffset())
+        self._bias = [np.zeros(2), np.zeros(2)]
 
     # -- state -------------------------------------------------------------------------------
 
@@ -151,12 +157,16 @@ class CentralMpc:
                 if v is not None:
                     s.vel = v.copy()
                 continue
-            err = m - s.pos
+            # Innovation minus its slow part (drift): only a sudden change is an error.
+            err = (m - s.pos) - self._bias[i]
             if float(np.hypot(*err)) > self.cfg.jump_threshold:
-                s.pos = m.copy()  # the error enters the state at once (section 8.1.2)
+                s.pos = s.pos + err  # the error enters the state at once (section 8.1.2)
                 self.detected_errors.append((t, i + 1, err.copy()))
                 if self.cfg.reference_offset:
                     self.offsets[i].add(err, t, self.cfg.horizon_s)
+            else:
+                a = self.T / (self.cfg.drift_time_constant + self.T)
+                self._bias[i] = self._bias[i] + a * err
         return self._state
 
     # -- tick ----------------------------------------------------------------------------------

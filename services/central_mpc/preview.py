@@ -64,6 +64,8 @@ class PreviewGains:
     """(2N,) constant part from the Q_d L term (Δx_c = s·X − L)."""
     H: Array
     """2N×2N Hessian of the condensed problem (½ U^T H U + g^T U)."""
+    H_inv: Array
+    """H⁻¹ (once per model): the constrained solve of :mod:`active_set` reuses it."""
     S_x: Array
     """6N×6 state prediction from X(k)."""
     S_u: Array
@@ -95,4 +97,4 @@ def preview_gains(model: AxisModel, cfg: MpcConfig, N: int) -> PreviewGains:
     K_r = Hinv @ (2.0 * cfg.Q_e * SuC)
     q_L = np.tile(cfg.Q_d * model.L * DELTA_ROW, N)
     k_L = Hinv @ (2.0 * Su.T @ q_L)
-    return PreviewGains(K_x=K_x, K_r=K_r, k_L=k_L, H=H, S_x=Sx, S_u=Su)
+    return PreviewGains(K_x=K_x, K_r=K_r, k_L=k_L, H=H, H_inv=Hinv, S_x=Sx, S_u=Su)

@@ -4,19 +4,29 @@ Why sparse: the condensed jerk formulation (eq. 18) multiplies jerks by T³/6 �
 their way to the ZMP, so its Hessian spans many decades and PIQP can stop on it with
 "dual infeasible". Here the states are variables too (multiple shooting):
 
-    z = [v_0, X_1, v_1, X_2, …, v_{N−1}, X_N],   u_j = v_j / T   (scaled jerk, m/s² per tick)
+    z = [v_0, X_1, v_1, X_2, …, v_{N−1}, X_N, σ],   u_j = v_j / T   (scaled jerk, m/s² per tick)
 
     min  Σ_{j=1..N} Q_e‖p_ref,j − (C X_j + offset)‖² + Q_x‖X_j‖² + Q_d Δx_c,j²   (eq. 19)
-         + Σ_{j=0..N−1} R‖u_j‖²
+         + Σ_{j=0..N−1} R‖u_j‖² + ρ Σ_i σ_i
     s.t. X_{j+1} = A X_j + B u_j                                                    (eq. 11)
-         e⁻ ≤ Δx_c,j ≤ e⁺                                                           (eq. 20)
-         zmp_lo,j ≤ C X_j + offset ≤ zmp_hi,j          (optional, support polygon)
+         e⁻ − σ_j ≤ Δx_c,j ≤ e⁺ + σ_j                                               (eq. 20)
+         zmp_lo,j − σ ≤ C X_j + offset ≤ zmp_hi,j + σ  (optional, support polygon)
+         σ ≥ 0
+
+Soft bounds (robustness): the measured state can already violate eq. 20 (a foot slip, or
+the simulator's robots start farther apart than e⁺ allows); X_1 is then out of reach of
+one tick of jerk and the hard problem is infeasible. Each inequality row gets a slack σ_i
+(m) with the L1 penalty ρ = ``mpc.bound_slack_weight``: an *exact* penalty — whenever the hard
+problem has multipliers below ρ (every feasible tick of the walks here: ≤ 0.07) its
+solution is the hard one, σ = 0 — and otherwise the plan returns inside the bound as fast
+as the dynamics allow. The problem is always feasible.
 
 Every entry of the KKT matrix is then within a few decades of 1, the matrix is banded,
 and its sparsity pattern never changes: one PIQP solver is set up once and each tick only
 ``update``s the vectors (x0 → b, reference → c, bounds → h); a mass change updates P's
 values (same pattern). Every solve's status is checked: anything but solved raises
-:class:`MpcSolveError`.
+:class:`MpcSolveError`. This is the reference (and fallback) of the fast condensed solve
+of :mod:`services.central_mpc.active_set`.
 """
 
 from __future__ import annotations
@@ -37,6 +47,7 @@ Array = npt.NDArray[np.float64]
 NX, NU = 6, 2
 NZ = NX + NU  # variables per stage
 
+
 # structurally non-zero state indices of the stage cost: positions and accelerations
 # (C has zero velocity columns); kept fixed so a mass change keeps P's sparsity pattern.
 _PATTERN_IDX = (0, 2, 3, 5)
@@ -52,7 +63,9 @@ class MpcSolveError(RuntimeError):
 
 @dataclass(frozen=True)
 class QpData:
-    """One tick's QP in PIQP's form: min ½zᵀPz + cᵀz, Az = b, h_l ≤ Gz ≤ h_u (P full)."""
+    """One tick's QP in PIQP's form: min ½zᵀPz + cᵀz, Az = b, h_l ≤ Gz ≤ h_u (P full).
+
+    z includes the slacks σ (last ``m`` entries); G holds the soft rows and σ ≥ 0."""
 
     P: sp.csc_matrix
     c: Array
@@ -79,6 +92,8 @@ class AxisSolution:
     iterations: int
     solve_time_s: float
     """Wall time of the vector update and the solve, s."""
+    violation: float = 0.0
+    """Largest bound violation of the plan (the largest slack σ), m; 0 when eq. 20 holds."""
 
 
 def horizon_steps(cfg: MpcConfig, T: float) -> int:
@@ -98,9 +113,14 @@ class AxisQp:
         self.zmp_constraints = cfg.zmp_constraints if zmp_constraints is None else zmp_constraints
         self.jerk_scale = 1.0 / model.T  # u = v / T
         self.model = model
+        self.n_rows = (3 if self.zmp_constraints else 1) * self.N
+        """Soft inequality rows (= slacks): Δx_c (and both ZMPs) per horizon sample."""
+        self.n_stage = NZ * self.N
         self._P = self._hessian(model)
         self._A = self._dynamics(model)
         self._G = self._inequalities(model)
+        self.last_z: Array | None = None
+        """Full solution vector (stages and slacks) of the last PIQP solve."""
         self._solver = piqp.SparseSolver()
         self._solver.settings.eps_abs = 1e-9
         self._solver.settings.eps_rel = 1e-10
@@ -124,7 +144,7 @@ class AxisQp:
                     rows.append(base + NU + a)
                     cols.append(base + NU + b)
                     vals.append(Qs[a, b])
-        n = NZ * N
+        n = NZ * N + self.n_rows  # the slacks enter linearly (zero rows of P)
         # coo → csc keeps explicit zeros, so the pattern is the same for every mass
         return sp.csc_matrix((vals, (rows, cols)), shape=(n, n))
 
@@ -147,9 +167,10 @@ class AxisQp:
             block(r0, NZ * j, -Bs)  # − B u_j
             if j > 0:
                 block(r0, NZ * (j - 1) + NU, -model.A)  # − A X_j
-        return sp.csc_matrix((vals, (rows, cols)), shape=(NX * N, NZ * N))
+        return sp.csc_matrix((vals, (rows, cols)), shape=(NX * N, NZ * N + self.n_rows))
 
     def _inequalities(self, model: AxisModel) -> sp.csc_matrix:
+        """[[G, −I], [G, I], [0, I]]: G x − σ ≤ h_u, G x + σ ≥ h_l, σ ≥ 0 (soft eq. 20)."""
         N = self.N
         per = 3 if self.zmp_constraints else 1
         rows, cols, vals = [], [], []
@@ -165,7 +186,10 @@ class AxisQp:
                         rows.append(per * j + 1 + i)
                         cols.append(c0 + b)
                         vals.append(model.C[i, b])
-        return sp.csc_matrix((vals, (rows, cols)), shape=(per * N, NZ * N))
+        Gx = sp.csc_matrix((vals, (rows, cols)), shape=(per * N, NZ * N))
+        eye = sp.identity(self.n_rows, format="csc")
+        zero = sp.csc_matrix((self.n_rows, NZ * N))
+        return sp.bmat([[Gx, -eye], [Gx, eye], [zero, eye]], format="csc")
 
     def set_model(self, model: AxisModel) -> None:
         """Switch to another carried mass: same sparsity, new values (mass update)."""
@@ -204,7 +228,14 @@ class AxisQp:
             h_u = np.empty((N, 1))
         h_l[:, 0] = lo_d + m.L
         h_u[:, 0] = hi_d + m.L
-        return QpData(self._P, c.reshape(-1), self._A, b, self._G, h_l.reshape(-1), h_u.reshape(-1))
+        if np.any(h_l > h_u):
+            raise MpcSolveError("INVALID_BOUNDS", "a lower bound lies above its upper bound")
+        nr = self.n_rows
+        inf = np.full(nr, np.inf)
+        cz = np.concatenate([c.reshape(-1), np.full(nr, self.cfg.bound_slack_weight)])
+        hl = np.concatenate([-inf, h_l.reshape(-1), np.zeros(nr)])
+        hu = np.concatenate([h_u.reshape(-1), inf, inf])
+        return QpData(self._P, cz, self._A, b, self._G, hl, hu)
 
     def solve(
         self, x0: npt.ArrayLike, zmp_ref: npt.ArrayLike,
@@ -223,15 +254,18 @@ class AxisQp:
         elapsed = time.perf_counter() - t0
         if status != piqp.PIQP_SOLVED:
             raise MpcSolveError(status.name, f"{s.result.info.iter} iterations")
-        return self.unpack(s.result.x, x0, status="solved", iterations=int(s.result.info.iter),
+        self.last_z = np.array(s.result.x)
+        return self.unpack(self.last_z, x0, status="solved", iterations=int(s.result.info.iter),
                            solve_time_s=elapsed)
 
     def unpack(
         self, z: npt.ArrayLike, x0: npt.ArrayLike, *, status: str = "solved",
         iterations: int = 0, solve_time_s: float = 0.0,
     ) -> AxisSolution:
-        """Turn a solution vector z of this QP into an :class:`AxisSolution`."""
-        Z = np.asarray(z, dtype=float).reshape(self.N, NZ)
+        """Turn a solution vector z of this QP (slacks optional) into an :class:`AxisSolution`."""
+        z = np.asarray(z, dtype=float)
+        Z = z[: self.n_stage].reshape(self.N, NZ)
+        slack = z[self.n_stage:]
         X = np.vstack([np.asarray(x0, dtype=float), Z[:, NU:]])
         return AxisSolution(
             X=X,
@@ -241,4 +275,5 @@ class AxisQp:
             status=status,
             iterations=iterations,
             solve_time_s=solve_time_s,
+            violation=float(max(slack.max(initial=0.0), 0.0)),
         )

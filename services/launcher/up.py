@@ -195,7 +195,8 @@ class Deployment:
             for child in self.children[1:]:
                 self.start(child)
                 self._wait_alive(bus, child, timeout=self.args.start_timeout)
-                say(f"{child.name} is up")
+                assert child.popen is not None
+                say(f"{child.name} is up (pid {child.popen.pid})")
             if self.goal is not None:
                 time.sleep(0.3)  # the subscriptions of the last service reach the router
                 bus.put(bus.keys.goal, m.Goal(x=self.goal[0], y=self.goal[1], yaw=self.goal[2]))
@@ -327,6 +328,9 @@ def run(args: argparse.Namespace) -> int:
         say(f"start-up failed: {exc}")
     finally:
         deployment.stop_all()
+    say("exit status: " + ", ".join(
+        f"{c.name}={c.popen.returncode}" for c in deployment.children if c.popen is not None
+    ))
     if deployment.mcap is not None and deployment.mcap.exists():
         report = analyse(deployment.mcap)
         say("summary:")

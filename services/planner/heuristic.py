@@ -9,10 +9,11 @@ diagonal moves allowed across corners) gives a distance D ≈ the shortest centr
 
 h(s) = max(D_lb / v_max, |Δθ| / ω) with D_lb = max(0, D/κ − c − tol, |p − g| − tol):
 κ = 1.0275 bounds the excess of a 16-connected grid length over a Euclidean one, c the
-distances of the state and of the goal to their coarse cell centres, tol the goal tolerance. Each
-primitive costs at least its distance over the fastest speed and its rotation over the turn
-rate (:func:`services.planner.primitives.primitive_duration`), so h stays below the
-cost-to-go (checked against a brute-force Dijkstra in the tests).
+distances of the state and of the goal to their coarse cell centres, tol a goal tolerance
+(0 in the planner: paths end at the exact goal through a costed join). Each primitive
+costs at least its distance over the fastest speed and its rotation over the turn rate
+(:func:`services.planner.primitives.primitive_duration`), so h stays below the cost-to-go
+(checked against a brute-force Dijkstra in the tests).
 """
 
 from __future__ import annotations

@@ -202,7 +202,9 @@ class Planner:
         H = lat.headings
         w = pc.heuristic_weight if weight is None else float(weight)
         if heuristic in ("full", "distance"):
-            lb = self.distance_map.lower_bound(goal[0], goal[1], pc.goal_tolerance_xy)
+            # Distances to the exact goal, no tolerance: the join from a goal-set state to
+            # the goal is part of the path cost (triangle inequality).
+            lb = self.distance_map.lower_bound(goal[0], goal[1], 0.0)
             hcell = np.full(lat.n_cells, math.inf)
             grid = hcell.reshape(-1, lat.width)
             grid[lat.pad : lat.pad + wm.ny, lat.pad : lat.pad + wm.nx] = lb * (w / self.v_max)

@@ -223,6 +223,24 @@ class FootstepSchedule:
         # Before the start, sim time = t0 + plan time.
         now_p, now_t = (self._p, t) if t >= self._t0 else (0.0, self._t0)
         out: list[Footstep] = []
+        # The swing source: a foot whose last landed step has ended is in the air (or the
+        # plan is over). Its ended step is published too, so the simulator interpolates the
+        # swing from where the foot lifted off (services.simulator.feet.foot_pose) and keeps
+        # it there after the last step. Without it the simulator saw no earlier step of that
+        # foot and put it back at its rest pose (the start stance), in contact, for the whole
+        # swing: wrong feet, wrong support polygon and foot forces. The ZMP reference ignores
+        # it (only steps in support at t count there).
+        last_landed: dict[str, int] = {}
+        for k in range(self._next):
+            last_landed[self._steps[k].nominal.side] = k
+        for k in sorted(last_landed.values()):
+            step = self._steps[k]
+            if step.t_end is not None and step.t_start is not None:
+                out.append(
+                    Footstep(x=float(step.xy[0]), y=float(step.xy[1]), yaw=step.nominal.yaw,
+                             side=step.nominal.side, t_start=float(step.t_start),
+                             t_end=float(step.t_end))
+                )
         upcoming = self._offset + self._pending
         for k in range(self._first_open, len(self._steps)):
             step = self._steps[k]

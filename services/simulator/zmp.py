@@ -11,24 +11,36 @@ With F^ext the sum of the external forces and τ^ext their moment about the CoM:
     p  = N (n × τ°) / (f° · n)                             (A.2)
 
 which reduces to eq. A.7 / eq. 2 when written out.
+
+Everything here works on plain Python floats (tuples of 2 or 3): for vectors this small they
+are several times faster than numpy, and the simulator calls these functions every tick.
+Inputs may be any sequence of numbers (lists, tuples, numpy arrays).
 """
 
 from __future__ import annotations
 
-import numpy as np
-import numpy.typing as npt
+import math
+from collections.abc import Sequence
 
-FloatArray = npt.NDArray[np.float64]
+Vec2 = tuple[float, float]
+"""x, y, m."""
+Vec3 = tuple[float, float, float]
+"""x, y, z."""
+
+
+def cross(a: Sequence[float], b: Sequence[float]) -> Vec3:
+    """a × b for 3-vectors (same operation order as numpy.cross)."""
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
 
 
 def measured_zmp(
     mass: float,
-    com: FloatArray,
-    com_acc: FloatArray,
-    f_ext: FloatArray,
-    tau_ext: FloatArray,
+    com: Sequence[float],
+    com_acc: Sequence[float],
+    f_ext: Sequence[float],
+    tau_ext: Sequence[float],
     g: float,
-) -> tuple[FloatArray, float]:
+) -> tuple[Vec2, float]:
     """ZMP on the floor z = 0 (eq. A.2-A.7), world frame.
 
     Args:
@@ -42,63 +54,76 @@ def measured_zmp(
     Returns:
         (p, f_n): the ZMP (x, y) in m, and f_n° = f°·n in N (negative while standing).
     """
-    f_o = mass * np.array([0.0, 0.0, -g]) - mass * np.asarray(com_acc) + np.asarray(f_ext)
-    tau_o = np.cross(np.asarray(com), f_o) + np.asarray(tau_ext)
+    f_o = (
+        f_ext[0] - mass * com_acc[0],
+        f_ext[1] - mass * com_acc[1],
+        mass * -g - mass * com_acc[2] + f_ext[2],
+    )
+    c = cross(com, f_o)
+    tau_x, tau_y = c[0] + tau_ext[0], c[1] + tau_ext[1]
     f_n = float(f_o[2])
     # n × τ° = (−τ_y, τ_x, 0)
-    p = np.array([-tau_o[1], tau_o[0]]) / f_n
-    return p, f_n
+    return (float(-tau_y / f_n), float(tau_x / f_n)), f_n
 
 
-def convex_hull(points: FloatArray) -> FloatArray:
+def _turn(o: Vec2, a: Vec2, b: Vec2) -> float:
+    """z of (a − o) × (b − o): > 0 if o → a → b turns counter-clockwise."""
+    return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+
+def convex_hull(points: Sequence[Sequence[float]]) -> list[Vec2]:
     """Convex hull of 2D points, counter-clockwise, no repeated vertex (monotone chain)."""
-    pts = sorted({(float(x), float(y)) for x, y in np.asarray(points)})
+    pts = sorted({(float(p[0]), float(p[1])) for p in points})
     if len(pts) <= 2:
-        return np.array(pts, dtype=float).reshape(-1, 2)
-
-    def cross(o: tuple[float, float], a: tuple[float, float], b: tuple[float, float]) -> float:
-        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
-
-    lower: list[tuple[float, float]] = []
+        return pts
+    lower: list[Vec2] = []
     for p in pts:
-        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 0:
+        while len(lower) >= 2 and _turn(lower[-2], lower[-1], p) <= 0:
             lower.pop()
         lower.append(p)
-    upper: list[tuple[float, float]] = []
+    upper: list[Vec2] = []
     for p in reversed(pts):
-        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 0:
+        while len(upper) >= 2 and _turn(upper[-2], upper[-1], p) <= 0:
             upper.pop()
         upper.append(p)
-    return np.array(lower[:-1] + upper[:-1], dtype=float)
+    return lower[:-1] + upper[:-1]
 
 
-def inside_polygon(point: FloatArray, hull: FloatArray, margin: float = 0.0) -> bool:
-    """Whether ``point`` is inside the counter-clockwise convex ``hull`` (edges count inside)."""
-    if len(hull) < 3:
+def inside_polygon(
+    point: Sequence[float], hull: Sequence[Sequence[float]], margin: float = 0.0
+) -> bool:
+    """Whether ``point`` is inside the counter-clockwise convex ``hull`` (edges count inside).
+
+    ``margin`` (m) shrinks the polygon: the point must be at least that far inside each edge.
+    """
+    n = len(hull)
+    if n < 3:
         return False
-    p = np.asarray(point, dtype=float)
-    for i in range(len(hull)):
-        a, b = hull[i], hull[(i + 1) % len(hull)]
-        edge = b - a
-        if edge[0] * (p[1] - a[1]) - edge[1] * (p[0] - a[0]) < -margin * np.hypot(*edge):
+    px, py = float(point[0]), float(point[1])
+    for i in range(n):
+        ax, ay = hull[i][0], hull[i][1]
+        bx, by = hull[(i + 1) % n][0], hull[(i + 1) % n][1]
+        ex, ey = bx - ax, by - ay
+        if ex * (py - ay) - ey * (px - ax) < -margin * math.hypot(ex, ey):
             return False
     return True
 
 
-def foot_corners(x: float, y: float, yaw: float, length: float, width: float) -> FloatArray:
-    """The 4 sole corners of a foot centred at (x, y) with heading yaw, m, world."""
-    c, s = np.cos(yaw), np.sin(yaw)
-    local = np.array([[1, 1], [-1, 1], [-1, -1], [1, -1]], dtype=float) * [
-        0.5 * length,
-        0.5 * width,
+def foot_corners(x: float, y: float, yaw: float, length: float, width: float) -> list[Vec2]:
+    """The 4 sole corners of a foot centred at (x, y) with heading yaw, m, world.
+
+    Order: front-left, back-left, back-right, front-right (in the foot frame).
+    """
+    c, s = math.cos(yaw), math.sin(yaw)
+    hl, hw = 0.5 * length, 0.5 * width
+    return [
+        (x + c * lx - s * ly, y + s * lx + c * ly)
+        for lx, ly in ((hl, hw), (-hl, hw), (-hl, -hw), (hl, -hw))
     ]
-    return np.column_stack(
-        [x + c * local[:, 0] - s * local[:, 1], y + s * local[:, 0] + c * local[:, 1]]
-    )
 
 
 def split_normal_force(
-    f_total: float, zmp: FloatArray, feet_xy: list[FloatArray]
+    f_total: float, zmp: Sequence[float], feet_xy: Sequence[Sequence[float]]
 ) -> list[float]:
     """Share the total normal force between feet in contact by the lever rule on the ZMP, N.
 
@@ -108,7 +133,8 @@ def split_normal_force(
         return []
     if len(feet_xy) == 1:
         return [f_total]
-    a, b = np.asarray(feet_xy[0]), np.asarray(feet_xy[1])
-    d = b - a
-    t = float(np.clip(np.dot(np.asarray(zmp) - a, d) / max(float(np.dot(d, d)), 1e-12), 0, 1))
+    ax, ay = feet_xy[0][0], feet_xy[0][1]
+    dx, dy = feet_xy[1][0] - ax, feet_xy[1][1] - ay
+    t = ((zmp[0] - ax) * dx + (zmp[1] - ay) * dy) / max(dx * dx + dy * dy, 1e-12)
+    t = min(max(float(t), 0.0), 1.0)
     return [f_total * (1.0 - t), f_total * t]

@@ -1,0 +1,42 @@
+# One image for every tandem process (router, recorder, planner, central_mpc, robot_agent,
+# simulator); docker-compose.yml picks the command. Build with docker/build.sh, which first
+# makes the registry-free base (docker/build-base.sh) and passes this machine's pip settings.
+# With a registry, any Python >= 3.11 Debian base does:
+#   docker build --build-arg BASE_IMAGE=python:3.11-slim-bookworm -t tandem:latest .
+ARG BASE_IMAGE=tandem-base:bookworm
+
+FROM ${BASE_IMAGE} AS build
+ENV PIP_DISABLE_PIP_VERSION_CHECK=1 PIP_NO_CACHE_DIR=1 PIP_DEFAULT_TIMEOUT=180
+# docker/.build/pip.conf (+ CA bundle) exists when docker/build.sh generated it.
+COPY docker/ /tmp/docker/
+RUN python3 -m venv /opt/venv
+# Dependencies first, from pyproject.toml alone: a code change does not reinstall them.
+COPY pyproject.toml README.md /src/
+RUN set -e; \
+    if [ -f /tmp/docker/.build/pip.conf ]; then export PIP_CONFIG_FILE=/tmp/docker/.build/pip.conf; fi; \
+    python3 -c "import tomllib; print('\n'.join(tomllib.load(open('/src/pyproject.toml', 'rb'))['project']['dependencies']))" > /tmp/requirements.txt; \
+    /opt/venv/bin/pip install -r /tmp/requirements.txt
+COPY common /src/common
+COPY services /src/services
+COPY benchmarks /src/benchmarks
+RUN set -e; \
+    if [ -f /tmp/docker/.build/pip.conf ]; then export PIP_CONFIG_FILE=/tmp/docker/.build/pip.conf; fi; \
+    /opt/venv/bin/pip install --no-deps /src
+
+FROM ${BASE_IMAGE}
+COPY --from=build /opt/venv /opt/venv
+# The services run from /app (python -m services.<name>): the scenarios and assets are found
+# next to the code, as in a checkout.
+WORKDIR /app
+COPY pyproject.toml README.md ./
+COPY common common
+COPY services services
+COPY benchmarks benchmarks
+COPY scenarios scenarios
+ENV PATH=/opt/venv/bin:$PATH \
+    PYTHONUNBUFFERED=1 \
+    PYTHONDONTWRITEBYTECODE=1 \
+    TANDEM_ZENOH_CONNECT=tcp/router:7447 \
+    TANDEM_ROUTER_LISTEN=tcp/0.0.0.0:7447
+RUN mkdir -p /app/runs
+CMD ["python", "-m", "common.router"]

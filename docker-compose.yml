@@ -1,0 +1,111 @@
+# The whole tandem deployment, one container per process, all from the one image tandem:latest.
+#
+#   docker/build.sh          # once: base image (no registry needed) + tandem:latest
+#   docker-compose up        # Compose v1 (this machine); with Compose v2: docker compose up
+#
+# The router listens on tcp/0.0.0.0:7447 inside its container and is published on the host's
+# 127.0.0.1:7447 only; every service connects to tcp/router:7447. The simulator runs the
+# scenario in lockstep and waits for a goal, e.g. from the host:
+#   zenoh --mode client --connect tcp/127.0.0.1:7447 put -k tandem/cmd/goal \
+#         -v '{"x": 2.1, "y": 2.1, "yaw": 1.5708}'
+# The recorder writes the MCAP into ./runs (TANDEM_RUNS_DIR) and serves the Rerun web viewer
+# on http://127.0.0.1:9090 (gRPC 9876). `docker-compose down` stops everything with SIGTERM;
+# the recorder finishes its file. See docs/docker.md.
+#
+# Environment (all optional): TANDEM_SCENARIO (path inside the image, default
+# scenarios/default.toml), TANDEM_ROOT (key root), TANDEM_RUNS_DIR, TANDEM_WEB_PORT,
+# TANDEM_GRPC_PORT (host ports of the viewer), TANDEM_RECORDER_USER (uid:gid owning the MCAP).
+version: "2.4"
+
+x-tandem: &tandem
+  image: tandem:latest
+  build: .
+  environment:
+    TANDEM_ZENOH_CONNECT: tcp/router:7447
+    TANDEM_ROOT: ${TANDEM_ROOT:-tandem}
+  stop_signal: SIGTERM
+  stop_grace_period: 20s
+
+x-after-router: &after-router
+  router:
+    condition: service_healthy
+  recorder:
+    condition: service_started
+
+services:
+  router:
+    <<: *tandem
+    command: ["python", "-m", "common.router", "--listen", "tcp/0.0.0.0:7447"]
+    ports:
+      - "127.0.0.1:7447:7447"
+    healthcheck:
+      test: ["CMD", "python", "-c", "import socket; socket.create_connection(('127.0.0.1', 7447), 1)"]
+      interval: 2s
+      timeout: 5s
+      retries: 30
+      start_period: 2s
+
+  recorder:
+    <<: *tandem
+    command:
+      - python
+      - -m
+      - services.recorder
+      - --out
+      - /app/runs
+      - --scenario
+      - ${TANDEM_SCENARIO:-scenarios/default.toml}
+      - --rerun
+      - serve
+      - --grpc-port
+      - "9876"
+      - --web-port
+      - "9090"
+    user: ${TANDEM_RECORDER_USER:-0:0}
+    volumes:
+      - ${TANDEM_RUNS_DIR:-./runs}:/app/runs
+    ports:
+      - "127.0.0.1:${TANDEM_WEB_PORT:-9090}:9090"
+      - "127.0.0.1:${TANDEM_GRPC_PORT:-9876}:9876"
+    stop_grace_period: 60s
+    depends_on:
+      router:
+        condition: service_healthy
+
+  planner:
+    <<: *tandem
+    command: ["python", "-m", "services.planner", "--scenario", "${TANDEM_SCENARIO:-scenarios/default.toml}"]
+    depends_on: *after-router
+
+  central_mpc:
+    <<: *tandem
+    command: ["python", "-m", "services.central_mpc", "--scenario", "${TANDEM_SCENARIO:-scenarios/default.toml}"]
+    depends_on: *after-router
+
+  robot_agent_1:
+    <<: *tandem
+    command: ["python", "-m", "services.robot_agent", "--robot", "1", "--scenario", "${TANDEM_SCENARIO:-scenarios/default.toml}"]
+    depends_on: *after-router
+
+  robot_agent_2:
+    <<: *tandem
+    command: ["python", "-m", "services.robot_agent", "--robot", "2", "--scenario", "${TANDEM_SCENARIO:-scenarios/default.toml}"]
+    depends_on: *after-router
+
+  simulator:
+    <<: *tandem
+    # Lockstep; starts once the MPC and both agents are alive, then waits for a goal.
+    command: ["python", "-m", "services.simulator", "--scenario", "${TANDEM_SCENARIO:-scenarios/default.toml}"]
+    depends_on:
+      router:
+        condition: service_healthy
+      recorder:
+        condition: service_started
+      planner:
+        condition: service_started
+      central_mpc:
+        condition: service_started
+      robot_agent_1:
+        condition: service_started
+      robot_agent_2:
+        condition: service_started

@@ -1,0 +1,266 @@
+"""The paper's task end to end: real processes, a real router, lockstep, read back from MCAP.
+
+Each test runs ``tandem up`` (the launcher) as a person would, possibly pokes it with the real
+``zenoh`` CLI mid-walk, and judges the run from its recorded MCAP
+(:func:`services.recorder.analysis.analyse`). Slow: minutes each.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+import signal
+import subprocess
+import sys
+import uuid
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import pytest
+
+from common import config as cfg
+from common import messages as m
+from services.recorder.analysis import RunReport, analyse
+from tests.conftest import ROOT, ZENOH_CLI, _port_open, free_port, wait_for
+
+pytestmark = pytest.mark.slow
+SCENARIOS = ROOT / "scenarios"
+EXPECTED_KEYS = (
+    "sim/clock", "sim/truth", "robot/1/sensors", "robot/2/sensors", "robot/1/state",
+    "robot/2/state", "robot/1/footsteps", "robot/2/footsteps", "robot/1/arm_cmd",
+    "robot/2/arm_cmd", "robot/1/com_cmd", "robot/2/com_cmd", "mpc/plan", "planner/path",
+    "planner/footsteps", "cmd/goal",
+)
+
+
+@dataclass
+class Run:
+    """One ``tandem up`` in the background, with a live view of its truth."""
+
+    tmp: Path
+    args: list[str]
+    endpoint: str = field(init=False)
+    root: str = field(init=False)
+    proc: subprocess.Popen = field(init=False)
+    truth: m.Truth | None = None
+
+    def __post_init__(self) -> None:
+        self.endpoint = f"tcp/127.0.0.1:{free_port()}"
+        self.root = f"e2e{uuid.uuid4().hex[:6]}"
+        self.log_path = self.tmp / "up.log"
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "services.launcher.up", "--endpoint", self.endpoint,
+             "--root", self.root, "--out", str(self.tmp / "runs"), "--quiet", *self.args],
+            cwd=ROOT, stdout=open(self.log_path, "wb"), stderr=subprocess.STDOUT,  # noqa: SIM115
+            env={**os.environ, "NO_COLOR": "1"},
+        )
+        self._bus = None
+
+    def watch(self) -> None:
+        from common.bus import Bus, BusConfig
+
+        port = int(self.endpoint.rsplit(":", 1)[1])
+        wait_for(lambda: _port_open(port), timeout=30, what="router")
+        self._bus = Bus(BusConfig(connect=(self.endpoint,), root=self.root), sender="e2e")
+        self._bus.subscribe(self._bus.keys.truth, m.Truth, self._on_truth, lambda *a: None)
+
+    def _on_truth(self, _key: str, truth: m.Truth) -> None:
+        self.truth = truth
+
+    def sim_time(self) -> float:
+        return -1.0 if self.truth is None else self.truth.header.stamp
+
+    def zenoh(self, *args: str) -> None:
+        subprocess.run([ZENOH_CLI, "--mode", "client", "--connect", self.endpoint, *args],
+                       check=True, timeout=30, capture_output=True)
+
+    def wait(self, timeout: float) -> int:
+        try:
+            return self.proc.wait(timeout)
+        finally:
+            if self.proc.poll() is None:
+                self.proc.send_signal(signal.SIGINT)
+                self.proc.wait(120)
+            if self._bus is not None:
+                self._bus.close()
+
+    def log(self) -> str:
+        return self.log_path.read_text(errors="replace")
+
+    def mcap(self) -> Path:
+        found = re.search(r"MCAP: (\S+)", self.log())
+        assert found, self.log()[-3000:]
+        return Path(found.group(1))
+
+    def pid_of(self, service: str) -> int:
+        found = re.search(rf"{re.escape(service)} is up \(pid (\d+)\)", self.log())
+        assert found, self.log()[-3000:]
+        return int(found.group(1))
+
+
+def arm_range(scenario: cfg.Scenario) -> tuple[float, float]:
+    """CoM distances the arms can take: L ± both robots' hand range (m)."""
+    reach = 2 * scenario.arm.hand_range
+    return scenario.model.L - reach, scenario.model.L + reach
+
+
+def assert_transport_ok(report: RunReport, scenario: cfg.Scenario) -> None:
+    pc = scenario.planner
+    assert report.reached(pc.goal_tolerance_xy, pc.goal_tolerance_yaw), report.lines()
+    assert report.collision_ticks == 0, report.lines()
+    assert report.zmp_in_support_ratio >= 0.99, report.lines()
+    lo, hi = arm_range(scenario)
+    assert lo <= report.com_distance_range[0] and report.com_distance_range[1] <= hi, report.lines()
+
+
+@pytest.fixture(scope="module")
+def default_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Run, int]:
+    run = Run(tmp_path_factory.mktemp("default"), ["--exit-on-goal", "--timeout", "900"])
+    return run, run.wait(960)
+
+
+def test_default_scenario_reaches_the_goal_safely_and_records_everything(default_run) -> None:  # noqa: ANN001
+    run, status = default_run
+    assert status == 0, run.log()[-4000:]
+    scenario = cfg.load_scenario()
+    report = analyse(run.mcap())
+    assert_transport_ok(report, scenario)
+    for key in EXPECTED_KEYS:
+        assert report.keys.get(f"{run.root}/{key}", 0) > 0, f"{key} not recorded"
+    assert report.lost == 0
+    assert not report.truncated
+
+
+def test_the_run_converts_to_rrd_that_rerun_verifies(default_run, tmp_path: Path) -> None:  # noqa: ANN001
+    run, _ = default_run
+    rrd = tmp_path / "run.rrd"
+    subprocess.run([sys.executable, "-m", "services.recorder.replay", str(run.mcap()), "--rrd",
+                    str(rrd)], cwd=ROOT, check=True, timeout=600, capture_output=True)
+    verify = subprocess.run([str(Path(sys.executable).with_name("rerun")), "rrd", "verify",
+                             str(rrd)], capture_output=True, text=True, timeout=600)
+    assert verify.returncode == 0, verify.stdout + verify.stderr
+
+
+def test_same_scenario_twice_gives_identical_truth(default_run, tmp_path: Path) -> None:  # noqa: ANN001
+    first, _ = default_run
+    second = Run(tmp_path, ["--timeout", "60"])
+    second.wait(200)
+    from services.recorder.reading import iter_run
+
+    def truths(path: Path) -> list[bytes]:
+        return [r.payload for r in iter_run(path) if r.key.endswith("/sim/truth")]
+
+    a, b = truths(first.mcap()), truths(second.mcap())
+    n = min(len(a), len(b))
+    assert n >= 600, f"only {n} common ticks"
+    assert a[:n] == b[:n]
+
+
+def test_heavy_payload_mass_estimate_converges_and_the_mpc_uses_it(tmp_path: Path) -> None:
+    scenario_path = SCENARIOS / "paper_2_23kg.toml"
+    scenario = cfg.load_scenario(scenario_path)
+    run = Run(tmp_path, ["--scenario", str(scenario_path), "--exit-on-goal", "--timeout", "600"])
+    status = run.wait(700)
+    assert status == 0, run.log()[-4000:]
+    report = analyse(run.mcap(), keep=True)
+    true_mass = scenario.world.table.mass + scenario.world.payload
+    assert abs(report.mass_estimate - true_mass) <= 0.05 * true_mass, report.lines()
+    assert abs(report.mpc_mass - true_mass) <= 0.05 * true_mass, report.lines()
+    assert_transport_ok(report, scenario)
+
+
+def test_slip_injected_with_the_cli_mid_walk_is_recovered_and_the_goal_reached(tmp_path: Path) -> None:
+    scenario = cfg.load_scenario()
+    run = Run(tmp_path, ["--exit-on-goal", "--timeout", "900"])
+    run.watch()
+    wait_for(lambda: run.sim_time() >= 8.0, timeout=300, interval=0.2, what="8 s of walking")
+    slip_at = run.sim_time()
+    run.zenoh("put", "-k", f"{run.root}/cmd/sim/slip", "-v", '{"robot": 2, "dx": 0.02}')
+    status = run.wait(960)
+    assert status == 0, run.log()[-4000:]
+    report = analyse(run.mcap(), keep=True)
+    assert_transport_ok(report, scenario)
+    after = [s for s in report.states[1] if s.header.stamp > slip_at]
+    left = next(i for i, s in enumerate(after) if s.fsm_state != 1)  # the FSM reacts
+    back = next(i for i, s in enumerate(after[left:]) if s.fsm_state == 1)
+    recovery_s = after[left + back].header.stamp - after[left].header.stamp
+    steps = recovery_s / scenario.gait.step_duration
+    assert steps <= 6, f"RP_err back to state 1 after {steps:.1f} steps"
+
+
+def test_kill_9_of_an_agent_stops_the_others_safely_and_keeps_the_record(tmp_path: Path) -> None:
+    run = Run(tmp_path, ["--timeout", "600"])
+    run.watch()
+    wait_for(lambda: run.sim_time() >= 6.0, timeout=300, interval=0.2, what="6 s of walking")
+    os.kill(run.pid_of("robot_agent.2"), signal.SIGKILL)
+    status = run.wait(300)
+    log = run.log()
+    assert status == 1
+    assert "SERVICE DIED: robot_agent.2" in log
+    codes = dict(re.findall(r"(\S+)=(-?\d+)", log.split("exit status: ")[-1].splitlines()[0]))
+    assert codes.pop("robot_agent.2") == "-9"
+    assert set(codes.values()) == {"0"}, codes  # nothing else crashed
+    report = analyse(run.mcap(), keep=True)
+    assert report.lost == 0 and not report.truncated  # the recorder finished its file
+    died_at = report.states[2][-1].header.stamp
+    plans = _read(run.mcap(), f"{run.root}/robot/1/com_cmd", m.ComCmd)
+    stopped = [c.header.stamp for c in plans if c.safe_stop and c.header.stamp > died_at]
+    assert stopped and stopped[0] - died_at <= 0.5, "MPC did not safe-stop within 0.5 s"
+    partner = [s for s in report.states[1] if s.header.stamp > died_at]
+    halted = next(s.header.stamp for s in partner if not s.walking)
+    assert halted - died_at <= 0.5, f"robot 1 still walking {halted - died_at:.2f} s later"
+    assert "partner" in next(s.reason for s in partner if not s.walking)
+
+
+def _read(path: Path, key: str, kind: type[m.Message]) -> list:
+    from services.recorder.reading import iter_run
+
+    return [m.decode(r.payload, kind) for r in iter_run(path) if r.key == key]
+
+
+def test_relative_pose_estimate_is_within_5_mm_of_truth_while_walking(default_run) -> None:  # noqa: ANN001
+    run, _ = default_run
+    report = analyse(run.mcap(), keep=True)
+    truth_by_tick = {t.header.tick: t for t in report.truth}
+    errors = []
+    for state in report.states[1]:
+        truth = truth_by_tick.get(state.header.tick)
+        if truth is None or not state.walking:
+            continue
+        c1, c2 = truth.robots[0].com, truth.robots[1].com
+        yaw1 = truth.robots[0].yaw
+        dx, dy = c2[0] - c1[0], c2[1] - c1[1]
+        true_rel = (math.cos(yaw1) * dx + math.sin(yaw1) * dy, -math.sin(yaw1) * dx + math.cos(yaw1) * dy)
+        est = state.relative_pose
+        errors.append(math.hypot(est[0] - true_rel[0], est[1] - true_rel[1]))
+    assert len(errors) > 600
+    assert max(errors) <= 0.005, f"worst relative pose error {max(errors) * 1000:.1f} mm"
+
+
+def test_added_payload_is_estimated_within_5_percent_in_2_s(tmp_path: Path) -> None:
+    scenario = cfg.load_scenario()
+    run = Run(tmp_path, ["--timeout", "600"])
+    run.watch()
+    wait_for(lambda: run.sim_time() >= 3.0, timeout=300, interval=0.2, what="3 s of sim")
+    run.zenoh("put", "-k", f"{run.root}/cmd/sim/payload", "-v", '{"mass": 1.13}')
+    wait_for(lambda: run.truth is not None and run.truth.payload == 1.13, timeout=60,
+             what="payload applied")
+    seen_at = run.sim_time()
+    wait_for(lambda: run.sim_time() >= seen_at + 4.0, timeout=300, what="4 s more")
+    run.proc.send_signal(signal.SIGINT)
+    run.wait(120)
+    report = analyse(run.mcap(), keep=True)
+    added_at = next(t.header.stamp for t in report.truth if t.payload == 1.13)
+    true_total = scenario.world.table.mass + 1.13
+    shares: dict[int, float] = {}
+    converged_at = None
+    for s in sorted(report.states[1] + report.states[2], key=lambda s: s.header.stamp):
+        shares[s.robot] = s.mass_share
+        if s.header.stamp >= added_at and len(shares) == 2:
+            if abs(sum(shares.values()) - true_total) <= 0.05 * true_total:
+                converged_at = converged_at or s.header.stamp
+            else:
+                converged_at = None
+    assert converged_at is not None, f"estimate {sum(shares.values()):.3f} vs {true_total:.3f} kg"
+    assert converged_at - added_at <= 2.0, f"converged after {converged_at - added_at:.2f} s"
