@@ -46,17 +46,16 @@ def _wait_port(port: int, timeout: float = 15.0) -> None:
 
 def bare_writer_rate(payloads: list[bytes]) -> float:
     """msg/s of mcap's own writer on the same payloads (one channel, zstd)."""
-    with tempfile.TemporaryDirectory() as tmp:
-        with open(Path(tmp) / "bare.mcap", "wb") as f:
-            t0 = time.perf_counter()
-            writer = Writer(f, compression=CompressionType.ZSTD)
-            writer.start()
-            schema = writer.register_schema("tandem.ComCmd", "jsonschema", b"{}")
-            channel = writer.register_channel("bench", "json", schema)
-            for i, data in enumerate(payloads):
-                writer.add_message(channel, time.time_ns(), data, i, i)
-            writer.finish()
-            return len(payloads) / (time.perf_counter() - t0)
+    with tempfile.TemporaryDirectory() as tmp, open(Path(tmp) / "bare.mcap", "wb") as f:
+        t0 = time.perf_counter()
+        writer = Writer(f, compression=CompressionType.ZSTD)
+        writer.start()
+        schema = writer.register_schema("tandem.ComCmd", "jsonschema", b"{}")
+        channel = writer.register_channel("bench", "json", schema)
+        for i, data in enumerate(payloads):
+            writer.add_message(channel, time.time_ns(), data, i, i)
+        writer.finish()
+        return len(payloads) / (time.perf_counter() - t0)
 
 
 def main(argv: list[str] | None = None) -> int:

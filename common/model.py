@@ -171,3 +171,21 @@ def axis_model(
         m0=m0,
         k_eq=k_eq(K1, K2),
     )
+
+
+def rest_delta_xc(cfg: ModelConfig, m0: float, bounds: tuple[float, float] | None = None) -> float:
+    """Δx_c of the sagittal model at rest with both ZMPs on their nominal feet, m.
+
+    At rest (ẋ = ẍ = 0) with the feet L apart, p = C X + offset gives two linear equations in
+    x_c1, x_c2: the load moment (m0/2 at x_href) is balanced by leaning back, which stretches
+    the compliant arms, whose pull must be balanced too, so Δx_c* = 2c / (1 − a1 − a2) > 0.
+    This separation is what the MPC plans for the carried mass, not a synchronization error
+    (empty table: 1.6 cm, above the FSM's ε3 = 1 cm). ``bounds`` (eq. 20) clips it.
+    """
+    model = axis_model(cfg, "sagittal", m0)
+    C2 = model.C[:, [0, 3]]
+    x1, x2 = np.linalg.solve(C2, np.array([0.0, cfg.L]) - model.offset)
+    delta = float(x2 - x1 - cfg.L)
+    if bounds is not None:
+        delta = min(max(delta, bounds[0]), bounds[1])
+    return delta

@@ -14,9 +14,9 @@
 #   - the archive keyring: the source's Signed-By, else debootstrap's default.
 #
 # The image holds python3, python3-venv, python3-pip and ca-certificates on a --variant=minbase
-# system. The PyPI wheels tandem uses (mujoco, pin, rerun-sdk, eclipse-zenoh, ...) are
-# manylinux wheels that bundle their own libraries and need only glibc and libstdc++ from the
-# system; headless MuJoCo (no viewer, no rendering) needs no libgl1/libegl1.
+# system, plus what the manylinux wheels tandem uses do not bundle: libgomp1 (OpenMP, for
+# pin's pinocchio) and libquadmath0 (for pin's boost). Checked with ldd over every .so in the
+# venv. Headless MuJoCo (no viewer, no rendering) needs no libgl1/libegl1.
 #
 # Real users with a registry do not need this script: build with a public base instead, e.g.
 #   docker build --build-arg BASE_IMAGE=python:3.11-slim-bookworm -t tandem:latest .
@@ -39,7 +39,7 @@ while [[ $# -gt 0 ]]; do
 done
 SUITE="${SUITE:-${TANDEM_DEBIAN_SUITE:-bookworm}}"
 TAG="${TAG:-tandem-base:${SUITE}}"
-PACKAGES="python3,python3-venv,python3-pip,ca-certificates"
+PACKAGES="python3,python3-venv,python3-pip,ca-certificates,libgomp1,libquadmath0"
 
 say() { echo "build-base: $*" >&2; }
 
@@ -151,7 +151,8 @@ mount -t proc proc "$ROOTFS/proc"
 say "applying updates"
 chroot "$ROOTFS" /usr/bin/env -i PATH=/usr/sbin:/usr/bin:/sbin:/bin DEBIAN_FRONTEND=noninteractive \
   ${http_proxy:+http_proxy="$http_proxy"} ${https_proxy:+https_proxy="$https_proxy"} \
-  sh -c 'apt-get update -qq && apt-get -y -qq -o Dpkg::Options::=--force-confold upgrade >/dev/null && apt-get clean'
+  sh -c 'apt-get update -qq && apt-get -y -qq -o Dpkg::Options::=--force-confold upgrade && apt-get clean' \
+  >"$WORK/upgrade.log" 2>&1 || { tail -n 30 "$WORK/upgrade.log" >&2; exit 1; }
 umount -l "$ROOTFS/proc"
 
 # Smaller: no package lists, caches, docs, man pages or locales (the image uses C.UTF-8).

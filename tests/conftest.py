@@ -93,7 +93,7 @@ class BusEnv:
             env=self.env,
         )
 
-    def bus(self, sender: str = "test"):  # noqa: ANN201 — common.bus.Bus
+    def bus(self, sender: str = "test"):
         from common.bus import Bus, BusConfig
 
         return Bus(BusConfig(connect=(self.endpoint,), root=self.root), sender=sender)

@@ -120,7 +120,7 @@ def default_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Run, int]:
     return run, run.wait(960)
 
 
-def test_default_scenario_reaches_the_goal_safely_and_records_everything(default_run) -> None:  # noqa: ANN001
+def test_default_scenario_reaches_the_goal_safely_and_records_everything(default_run) -> None:
     run, status = default_run
     assert status == 0, run.log()[-4000:]
     scenario = cfg.load_scenario()
@@ -132,7 +132,7 @@ def test_default_scenario_reaches_the_goal_safely_and_records_everything(default
     assert not report.truncated
 
 
-def test_the_run_converts_to_rrd_that_rerun_verifies(default_run, tmp_path: Path) -> None:  # noqa: ANN001
+def test_the_run_converts_to_rrd_that_rerun_verifies(default_run, tmp_path: Path) -> None:
     run, _ = default_run
     rrd = tmp_path / "run.rrd"
     subprocess.run([sys.executable, "-m", "services.recorder.replay", str(run.mcap()), "--rrd",
@@ -142,7 +142,7 @@ def test_the_run_converts_to_rrd_that_rerun_verifies(default_run, tmp_path: Path
     assert verify.returncode == 0, verify.stdout + verify.stderr
 
 
-def test_same_scenario_twice_gives_identical_truth(default_run, tmp_path: Path) -> None:  # noqa: ANN001
+def test_same_scenario_twice_gives_identical_truth(default_run, tmp_path: Path) -> None:
     first, _ = default_run
     second = Run(tmp_path, ["--timeout", "60"])
     second.wait(200)
@@ -219,7 +219,7 @@ def _read(path: Path, key: str, kind: type[m.Message]) -> list:
     return [m.decode(r.payload, kind) for r in iter_run(path) if r.key == key]
 
 
-def test_relative_pose_estimate_is_within_5_mm_of_truth_while_walking(default_run) -> None:  # noqa: ANN001
+def test_relative_pose_estimate_is_within_5_mm_of_truth_while_walking(default_run) -> None:
     run, _ = default_run
     report = analyse(run.mcap(), keep=True)
     truth_by_tick = {t.header.tick: t for t in report.truth}

@@ -178,7 +178,7 @@ def test_replay_to_bus_reproduces_keys_payloads_and_order(bus_env: BusEnv, recor
     heard: list[tuple[str, bytes]] = []
     lock = threading.Lock()
 
-    def on_sample(sample) -> None:  # noqa: ANN001 — zenoh.Sample
+    def on_sample(sample) -> None:
         with lock:
             heard.append((str(sample.key_expr), sample.payload.to_bytes()))
 

@@ -13,7 +13,7 @@ from tests.conftest import BusEnv, Proc, wait_for
 from tests.malformed import malformed_payloads
 
 
-def start_recorder(bus_env: BusEnv, tmp_path) -> Proc:  # noqa: ANN001
+def start_recorder(bus_env: BusEnv, tmp_path) -> Proc:
     proc = bus_env.spawn("recorder-rt", "-m", "services.recorder", "--out", str(tmp_path))
     with bus_env.bus() as bus:
         wait_for(lambda: bus.alive(bus.keys.alive("recorder")), timeout=20, what="recorder up")
@@ -22,7 +22,7 @@ def start_recorder(bus_env: BusEnv, tmp_path) -> Proc:  # noqa: ANN001
 
 def test_thousand_malformed_payloads_each_get_an_error_and_the_service_keeps_serving(
     bus_env: BusEnv, tmp_path
-) -> None:  # noqa: ANN001
+) -> None:
     proc = start_recorder(bus_env, tmp_path)
     errors: list[m.Error] = []
     lock = threading.Lock()
@@ -54,7 +54,7 @@ def test_thousand_malformed_payloads_each_get_an_error_and_the_service_keeps_ser
     assert proc.stop() == 0
 
 
-def test_params_read_and_a_non_writable_parameter_is_refused(bus_env: BusEnv, tmp_path) -> None:  # noqa: ANN001
+def test_params_read_and_a_non_writable_parameter_is_refused(bus_env: BusEnv, tmp_path) -> None:
     proc = start_recorder(bus_env, tmp_path)
     errors: list[m.Error] = []
     with bus_env.bus() as bus:
@@ -74,7 +74,7 @@ def valid_set() -> dict:
     return {"name": "mpc.Q_d", "value": 0.001}
 
 
-def test_sigterm_stops_the_service_cleanly_and_drops_its_token(bus_env: BusEnv, tmp_path) -> None:  # noqa: ANN001
+def test_sigterm_stops_the_service_cleanly_and_drops_its_token(bus_env: BusEnv, tmp_path) -> None:
     proc = start_recorder(bus_env, tmp_path)
     changes: list[tuple[str, bool]] = []
     with bus_env.bus() as bus:
@@ -84,3 +84,41 @@ def test_sigterm_stops_the_service_cleanly_and_drops_its_token(bus_env: BusEnv, 
         assert proc.popen.wait(20) == 0
         wait_for(lambda: changes[-1][1] is False, timeout=10, what="token gone")
     assert "service stopped" in proc.log()
+
+
+def test_malformed_payloads_on_every_key_the_planner_listens_to_are_each_answered(
+    bus_env: BusEnv,
+) -> None:
+    """The planner subscribes to cmd/goal, sim/clock, both robots' state and its params."""
+    proc = bus_env.spawn("planner-rt", "-m", "services.planner")
+    errors: list[m.Error] = []
+    lock = threading.Lock()
+
+    def on_error(_key: str, err: m.Error) -> None:
+        with lock:
+            errors.append(err)
+
+    with bus_env.bus() as bus:
+        wait_for(lambda: bus.alive(bus.keys.alive("planner")), timeout=60, what="planner up")
+        targets = {
+            bus.keys.goal: {"x": 2.0, "y": 1.0},  # required fields only: any cut breaks it
+            bus.keys.clock: {"header": {"stamp": 0.0, "tick": 0, "sender": "s", "seq": 0},
+                             "mode": "lockstep"},
+            bus.keys.state(1): {"robot": 1, "com": [0.0, 0.0, 0.0], "walking": True},
+            bus.keys.params("planner"): {"name": "planner.safety_margin", "value": 0.05},
+        }
+        bus.subscribe(bus.keys.error("planner"), m.Error, on_error, lambda *a: None)
+        time.sleep(0.3)
+        sent: dict[str, int] = {}
+        for key, valid in targets.items():
+            for payload in malformed_payloads(250, valid, seed=len(sent)):
+                bus.session.put(key, payload, congestion_control=zenoh.CongestionControl.BLOCK)
+            sent[key] = 250
+        wait_for(lambda: len(errors) >= 1000, timeout=60,
+                 what=f"1000 error replies (got {len(errors)})")
+        status = m.decode(bus.get(bus.keys.status("planner"))[0][1], m.Status)
+    per_key = {key: sum(1 for e in errors if e.key == key) for key in targets}
+    assert per_key == sent
+    assert status.state == "running" and status.counters["errors"] == 1000
+    assert proc.alive()
+    assert proc.stop() == 0

@@ -2,7 +2,8 @@
 
 Per tick (section 6, Fig. 14):
 
-1. θ = heading from robot 1's CoM to robot 2's (the carrying axis, common.pair).
+1. θ = heading from robot 1's CoM to robot 2's (the carrying axis, common.pair), from
+   the MPC's state (step 2), not the raw odometry.
 2. State of each robot: the prediction of the previous solve (the MPC's own model, as in
    the paper). With ``mpc.measured_feedback`` the measured CoM replaces it every tick.
    Otherwise a *sudden* change larger than ``mpc.jump_threshold`` of the innovation
@@ -190,9 +191,13 @@ class CentralMpc:
         t_start = time.perf_counter()
         measured = [np.asarray(com1, dtype=float)[:2], np.asarray(com2, dtype=float)[:2]]
         vels = [None if v is None else np.asarray(v, dtype=float)[:2] for v in (com_vel1, com_vel2)]
-        d = measured[1] - measured[0]
-        theta = math.atan2(d[1], d[0])
         states = self._update_state(measured, vels, t)
+        # The carrying axis from the MPC's own state, the one it controls and the simulator
+        # tracks in the robots' frames, not from the raw odometry: odometry drift (several
+        # cm over a long run) turned the axis, hence the commanded torso yaws and the frame
+        # of both QPs, away from the real CoM line, and the pair rotated off its feet.
+        d = states[1].pos - states[0].pos
+        theta = math.atan2(d[1], d[0])
         self.sagittal.set_mass(mass)
         self.lateral.set_mass(mass)
 

@@ -33,6 +33,7 @@ from common.messages import (
     Sensors,
     header,
 )
+from common.model import rest_delta_xc
 from common.robot_model import NOMINAL_Q, servo_gains
 from common.world_map import WorldMap
 from services.robot_agent.compliance import ArmCompliance, q_reference
@@ -113,6 +114,7 @@ class RobotAgent:
         self._relative = (0.0, 0.0, 0.0)
         self._last_odom: tuple[float, Vector] | None = None
         self._com_vel = np.zeros(2)
+        self._rest_cache: dict[float, float] = {}
 
     # -- commands ------------------------------------------------------------------------
 
@@ -172,7 +174,15 @@ class RobotAgent:
             assert partner is not None and partner.object_pose is not None
             other = tuple(partner.object_pose)
             self._relative = relative_pose(table, other)  # type: ignore[arg-type]
-            self._rp = rp_error(self.robot, table, other, self.scenario.model.L)  # type: ignore[arg-type]
+            # RP_err against the separation the central MPC plans for the carried mass (the
+            # coupled model's rest Δx_c, common.model.rest_delta_xc), not against L: that
+            # offset is intended (the pair leans back against the load moment), and measured
+            # against L it alone put the FSM in state 4 (empty table) or 5 (2.23 kg) at rest.
+            mass = self.mass.share + partner.mass_share
+            self._rp = rp_error(
+                self.robot, table, other,  # type: ignore[arg-type]
+                self.scenario.model.L + self._rest_delta(mass),
+            )
             self.fsm.update(self._rp[0])
 
         # 4. footsteps.
@@ -220,6 +230,15 @@ class RobotAgent:
             header=hdr, robot=self.robot, joint_targets=self.compliance.joint_targets()
         )
         return AgentOutput(state=state, footsteps=steps, arm_cmd=arm_cmd)
+
+    def _rest_delta(self, mass: float) -> float:
+        """Planned rest Δx_c for a carried mass (kg), m, cached per 10 g."""
+        key = round(max(mass, 0.0), 2)
+        if key not in self._rest_cache:
+            mpc = self.scenario.mpc
+            bounds = (mpc.e_minus, mpc.e_plus) if mpc.use_delta_bounds else None
+            self._rest_cache[key] = rest_delta_xc(self.scenario.model, key, bounds)
+        return self._rest_cache[key]
 
     def _odometry(self, t: float, odom: Sequence[float]) -> tuple[list[float], list[float]]:
         """CoM estimate = torso odometry (x, y, yaw); velocity by a low-passed difference."""
