@@ -27,7 +27,7 @@ STAMP = VENV / ".tandem-installed"
 
 
 def ensure_env() -> None:
-    if sys.version_info < (3, 11):
+    if sys.version_info < (3, 11):  # noqa: UP036 — this file runs on any python3 first
         sys.exit(f"tandem needs Python >= 3.11, this is {sys.version.split()[0]}")
     if not (BIN / "python").exists():
         print("run.py: creating .venv", flush=True)

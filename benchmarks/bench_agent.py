@@ -44,8 +44,14 @@ def main(argv: list[str] | None = None) -> int:
     rng = np.random.default_rng(0)
     a1, a2 = RobotAgent(1, sc), RobotAgent(2, sc)
     steps = [
-        Footstep(x=0.8 + 0.02 * k, y=0.7, yaw=0.0, side="left" if k % 2 else "right",
-                 t_start=0.6 * k, t_end=0.6 * (k + 1.3))
+        Footstep(
+            x=0.8 + 0.02 * k,
+            y=0.7,
+            yaw=0.0,
+            side="left" if k % 2 else "right",
+            t_start=0.6 * k,
+            t_end=0.6 * (k + 1.3),
+        )
         for k in range(400)
     ]
     a1.set_footsteps(steps, 0.0)

@@ -41,8 +41,12 @@ def _free_port() -> int:
 
 def _sample_msg(header: m.Header) -> m.ComCmd:
     return m.ComCmd(
-        header=header, robot=1, com=[1.2345678901234, 0.5678901234567],
-        com_vel=[0.0212345678901, 0.0012345678901], com_acc=[0.0, 0.0], yaw=0.0,
+        header=header,
+        robot=1,
+        com=[1.2345678901234, 0.5678901234567],
+        com_vel=[0.0212345678901, 0.0012345678901],
+        com_acc=[0.0, 0.0],
+        yaw=0.0,
     )
 
 
@@ -89,7 +93,8 @@ def main(argv: list[str] | None = None) -> int:
     endpoint = f"tcp/127.0.0.1:{port}"
     router = subprocess.Popen(
         [sys.executable, "-m", "common.router", "--listen", endpoint],
-        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
     )
     try:
         time.sleep(1.5)

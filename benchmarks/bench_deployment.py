@@ -57,9 +57,21 @@ def deployment(ticks: int) -> tuple[float, float]:
     out = tempfile.mkdtemp(prefix="bench-deploy-")
     t_launch = time.perf_counter()
     proc = subprocess.Popen(
-        [sys.executable, "-m", "services.launcher.up", "--endpoint", endpoint, "--root", root,
-         "--out", out, "--quiet"],
-        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env={**os.environ},
+        [
+            sys.executable,
+            "-m",
+            "services.launcher.up",
+            "--endpoint",
+            endpoint,
+            "--root",
+            root,
+            "--out",
+            out,
+            "--quiet",
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        env={**os.environ},
     )
     seen: dict[int, float] = {}
     done = threading.Event()
@@ -92,7 +104,9 @@ def deployment(ticks: int) -> tuple[float, float]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m benchmarks.bench_deployment", description=__doc__)
+    parser = argparse.ArgumentParser(
+        prog="python -m benchmarks.bench_deployment", description=__doc__
+    )
     parser.add_argument("--ticks", type=int, default=1800, help="ticks to measure (60 per sim s)")
     parser.add_argument("--quick", action="store_true", help="600 ticks")
     args = parser.parse_args(argv)
@@ -102,8 +116,10 @@ def main(argv: list[str] | None = None) -> int:
     local_rate = in_process(scenario, ticks)
     print(machine_summary())
     print(f"default scenario, lockstep, {ticks} ticks ({ticks / 60:.0f} s of sim time)")
-    print(f"  deployment (7 processes + router, recorded): {bus_rate:6.2f} sim s / wall s"
-          f"  (start-up {startup:.1f} s)")
+    print(
+        f"  deployment (7 processes + router, recorded): {bus_rate:6.2f} sim s / wall s"
+        f"  (start-up {startup:.1f} s)"
+    )
     print(f"  in-process composition (no bus):            {local_rate:6.2f} sim s / wall s")
     print(f"  ratio deployment / in-process: {bus_rate / local_rate:.2f}")
     return 0

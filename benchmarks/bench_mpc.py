@@ -51,7 +51,8 @@ def record_ticks(mc: ModelConfig, cfg: MpcConfig, axis: str, ticks: int) -> list
     for k in range(ticks):
         t = k * T
         ref = np.column_stack(
-            [zmp_reference(s1, t, T, N)[:, col], zmp_reference(s2, t, T, N)[:, col]])
+            [zmp_reference(s1, t, T, N)[:, col], zmp_reference(s2, t, T, N)[:, col]]
+        )
         out.append((X.copy(), ref))
         X = mpc.solve(X, ref).X[1].copy()
     return out
@@ -81,8 +82,9 @@ def solvers(mc: ModelConfig, cfg: MpcConfig, axis: str) -> dict[str, Callable]:
         on the slacks' linear cost (lateral axis: max_iter at eps 1e-6)."""
         d = build.qp_data(x0, ref)
         n, nr = build.n_stage, build.n_rows
-        return QpData(d.P[:n, :n], d.c[:n], d.A[:, :n], d.b, d.G[:nr, :n],
-                      d.h_l[nr:2 * nr], d.h_u[:nr])
+        return QpData(
+            d.P[:n, :n], d.c[:n], d.A[:, :n], d.b, d.G[:nr, :n], d.h_l[nr : 2 * nr], d.h_u[:nr]
+        )
 
     def osqp_solve(x0: np.ndarray, ref: np.ndarray) -> np.ndarray:
         d = hard(x0, ref)
@@ -90,9 +92,19 @@ def solvers(mc: ModelConfig, cfg: MpcConfig, axis: str) -> dict[str, Callable]:
         hi = np.concatenate([d.b, d.h_u])
         if "osqp" not in state:
             o = osqp.OSQP()
-            o.setup(sp.triu(d.P, format="csc"), d.c, sp.vstack([d.A, d.G], format="csc"), lo,
-                    hi, eps_abs=1e-6, eps_rel=1e-6, verbose=False, warm_starting=True,
-                    polishing=True, max_iter=50000)
+            o.setup(
+                sp.triu(d.P, format="csc"),
+                d.c,
+                sp.vstack([d.A, d.G], format="csc"),
+                lo,
+                hi,
+                eps_abs=1e-6,
+                eps_rel=1e-6,
+                verbose=False,
+                warm_starting=True,
+                polishing=True,
+                max_iter=50000,
+            )
             state["osqp"] = o
         o = state["osqp"]
         o.update(q=d.c, l=lo, u=hi)  # type: ignore[attr-defined]
@@ -154,20 +166,25 @@ def main(argv: list[str] | None = None) -> int:
 
     print(f"machine: nproc={os.cpu_count()} cpu={cpu!r} python={platform.python_version()}")
     q = AxisQp(AxisMpc(mc, cfg, "sagittal").model, cfg)
-    print(f"problem: N = {q.N} (N·T = {cfg.horizon_s} s at {1 / mc.T:.0f} Hz), "
-          f"{q._P.shape[0]} variables ({q.n_rows} slacks), {q._A.shape[0]} equalities, "
-          f"{q._G.shape[0]} inequality rows per axis; {ticks} ticks")
+    print(
+        f"problem: N = {q.N} (N·T = {cfg.horizon_s} s at {1 / mc.T:.0f} Hz), "
+        f"{q._P.shape[0]} variables ({q.n_rows} slacks), {q._A.shape[0]} equalities, "
+        f"{q._G.shape[0]} inequality rows per axis; {ticks} ticks"
+    )
     print(f"{'solver':<15}{'1 axis p50':>12}{'p99':>10}{'2 axes p50':>12}{'p99':>10}  ms")
     for name, r in results.items():
         o, b = r["one_axis"] * 1e3, r["both_axes"] * 1e3
-        print(f"{name:<15}{np.percentile(o, 50):>12.3f}{np.percentile(o, 99):>10.3f}"
-              f"{np.percentile(b, 50):>12.3f}{np.percentile(b, 99):>10.3f}")
+        print(
+            f"{name:<15}{np.percentile(o, 50):>12.3f}{np.percentile(o, 99):>10.3f}"
+            f"{np.percentile(b, 50):>12.3f}{np.percentile(b, 99):>10.3f}"
+        )
     piqp_b = np.percentile(results["piqp"]["both_axes"], 50)
     for peer in ("osqp", "proxqp"):
         ratio = np.percentile(results[peer]["both_axes"], 50) / piqp_b
         print(f"ratio {peer}/piqp (both axes, p50): {ratio:.2f}")
     ratio = np.percentile(results["osqp"]["both_axes"], 50) / np.percentile(
-        results["controller"]["both_axes"], 50)
+        results["controller"]["both_axes"], 50
+    )
     print(f"ratio osqp/controller (both axes, p50): {ratio:.2f}")
     ctl = sv["sagittal"]["controller"]
     paths: dict[str, int] = {}

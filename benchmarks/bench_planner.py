@@ -40,8 +40,15 @@ def random_scenario(seed: int, n_obstacles: int = 30, size: float = 10.0) -> Sce
             continue
         if rng.random() < 0.5:
             sx, sy = rng.uniform(0.2, 0.8, 2)
-            obstacles.append(Box(x=float(x), y=float(y), yaw=float(rng.uniform(-math.pi, math.pi)),
-                                 size_x=float(sx), size_y=float(sy)))
+            obstacles.append(
+                Box(
+                    x=float(x),
+                    y=float(y),
+                    yaw=float(rng.uniform(-math.pi, math.pi)),
+                    size_x=float(sx),
+                    size_y=float(sy),
+                )
+            )
         else:
             obstacles.append(Cylinder(x=float(x), y=float(y), radius=float(rng.uniform(0.1, 0.35))))
     # The default scenario's pair and table (L = 0.8 m), on the random world.
@@ -102,31 +109,39 @@ def main(argv: list[str] | None = None) -> int:
             res = planner.plan(START, GOAL, heuristic="zero")
             dt = time.perf_counter() - t0
             opt = costs[MODES[0][0]][0]
-            print(f"plain Dijkstra (zero heuristic), map 0: {dt * 1e3:.0f} ms, "
-                  f"{res.expansions} expansions, cost {res.cost_s:.2f} s (A*: {opt:.2f} s); "
-                  f"ratio Dijkstra/A* time x{dt / times[MODES[0][0]][0]:.1f}")
+            print(
+                f"plain Dijkstra (zero heuristic), map 0: {dt * 1e3:.0f} ms, "
+                f"{res.expansions} expansions, cost {res.cost_s:.2f} s (A*: {opt:.2f} s); "
+                f"ratio Dijkstra/A* time x{dt / times[MODES[0][0]][0]:.1f}"
+            )
 
-    print(f"{maps} maps x {reps} plans per mode; 10 x 10 m, 30 obstacles, start {START[:2]} -> "
-          f"goal {GOAL[:2]}; {sc.planner.resolution} m cells ({planner.map.nx} x "
-          f"{planner.map.ny}), {sc.planner.headings} headings, "
-          f"{len(planner.lattice.primitives)} primitives")
-    print(f"build (map + lattice + coarse graph), once per scenario: p50 "
-          f"{statistics.median(build_s) * 1e3:.0f} ms")
+    print(
+        f"{maps} maps x {reps} plans per mode; 10 x 10 m, 30 obstacles, start {START[:2]} -> "
+        f"goal {GOAL[:2]}; {sc.planner.resolution} m cells ({planner.map.nx} x "
+        f"{planner.map.ny}), {sc.planner.headings} headings, "
+        f"{len(planner.lattice.primitives)} primitives"
+    )
+    print(
+        f"build (map + lattice + coarse graph), once per scenario: p50 "
+        f"{statistics.median(build_s) * 1e3:.0f} ms"
+    )
     for label, _, _ in MODES:
         if times[label]:
-            print(f"{label:32s} plan p50 {_pct(times[label], 50) * 1e3:7.1f} ms  "
-                  f"p99 {_pct(times[label], 99) * 1e3:7.1f} ms  expansions p50 "
-                  f"{statistics.median(exps[label]):7.0f}  max {max(exps[label]):7d}  "
-                  f"cost p50 {statistics.median(costs[label]):6.1f} s")
+            print(
+                f"{label:32s} plan p50 {_pct(times[label], 50) * 1e3:7.1f} ms  "
+                f"p99 {_pct(times[label], 99) * 1e3:7.1f} ms  expansions p50 "
+                f"{statistics.median(exps[label]):7.0f}  max {max(exps[label]):7d}  "
+                f"cost p50 {statistics.median(costs[label]):6.1f} s"
+            )
     for (a, _, _), (b, _, _) in ((MODES[0], MODES[1]), (MODES[2], MODES[3])):
         if times[a] and times[b]:
-            print(f"ratio [{b}] / [{a}]: time p50 x{_pct(times[b], 50) / _pct(times[a], 50):.2f},"
-                  f" expansions p50 x{statistics.median(exps[b]) / statistics.median(exps[a]):.2f}")
+            print(
+                f"ratio [{b}] / [{a}]: time p50 x{_pct(times[b], 50) / _pct(times[a], 50):.2f},"
+                f" expansions p50 x{statistics.median(exps[b]) / statistics.median(exps[a]):.2f}"
+            )
     for k in (2, 4):
         if costs[MODES[0][0]] and costs[MODES[k][0]]:
-            excess = max(
-                w / o for w, o in zip(costs[MODES[k][0]], costs[MODES[0][0]], strict=True)
-            )
+            excess = max(w / o for w, o in zip(costs[MODES[k][0]], costs[MODES[0][0]], strict=True))
             print(f"[{MODES[k][0]}] cost / optimal cost: max x{excess:.3f}")
     print(f"failures {failures}")
     return 0 if failures == 0 else 1

@@ -33,7 +33,9 @@ def _free_port() -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m benchmarks.bench_realtime", description=__doc__)
+    parser = argparse.ArgumentParser(
+        prog="python -m benchmarks.bench_realtime", description=__doc__
+    )
     parser.add_argument("--minutes", type=float, default=5.0)
     parser.add_argument("--quick", action="store_true", help="30 s")
     args = parser.parse_args(argv)
@@ -41,9 +43,21 @@ def main(argv: list[str] | None = None) -> int:
     endpoint = f"tcp/127.0.0.1:{_free_port()}"
     root = f"rt{uuid.uuid4().hex[:6]}"
     proc = subprocess.Popen(
-        [sys.executable, "-m", "services.launcher.up", "--realtime", "--endpoint", endpoint,
-         "--root", root, "--out", tempfile.mkdtemp(prefix="bench-rt-"), "--quiet"],
-        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+        [
+            sys.executable,
+            "-m",
+            "services.launcher.up",
+            "--realtime",
+            "--endpoint",
+            endpoint,
+            "--root",
+            root,
+            "--out",
+            tempfile.mkdtemp(prefix="bench-rt-"),
+            "--quiet",
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
     )
     try:
         time.sleep(5.0)
@@ -59,9 +73,13 @@ def main(argv: list[str] | None = None) -> int:
     c = status.counters
     T_us = 1e6 / 60
     print(machine_summary())
-    print(f"real-time mode, default scenario, {seconds:.0f} s of wall time, {c.get('ticks', 0)} ticks")
-    print(f"  tick latency p50 {c.get('latency_p50_us', 0) / 1000:.2f} ms  "
-          f"p99 {c.get('latency_p99_us', 0) / 1000:.2f} ms  (deadline {T_us / 1000:.2f} ms)")
+    print(
+        f"real-time mode, default scenario, {seconds:.0f} s of wall time, {c.get('ticks', 0)} ticks"
+    )
+    print(
+        f"  tick latency p50 {c.get('latency_p50_us', 0) / 1000:.2f} ms  "
+        f"p99 {c.get('latency_p99_us', 0) / 1000:.2f} ms  (deadline {T_us / 1000:.2f} ms)"
+    )
     print(f"  deadline misses {c.get('deadline_misses', 0)} of {c.get('ticks', 0)} ticks")
     print(f"  p99 / deadline: {c.get('latency_p99_us', 0) / T_us:.2f}")
     print(json.dumps(c))

@@ -59,7 +59,9 @@ def bare_writer_rate(payloads: list[bytes]) -> float:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m benchmarks.bench_recorder", description=__doc__)
+    parser = argparse.ArgumentParser(
+        prog="python -m benchmarks.bench_recorder", description=__doc__
+    )
     parser.add_argument("--quick", action="store_true", help="fewer, shorter steps")
     parser.add_argument("--seconds", type=float, default=3.0, help="duration of each step")
     args = parser.parse_args(argv)
@@ -73,7 +75,8 @@ def main(argv: list[str] | None = None) -> int:
     out = Path(tempfile.mkdtemp(prefix="bench-recorder-"))
     router = subprocess.Popen(
         [sys.executable, "-m", "common.router", "--listen", endpoint],
-        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
     )
     recorder = None
     steps = []
@@ -81,7 +84,10 @@ def main(argv: list[str] | None = None) -> int:
         _wait_port(port)
         recorder = subprocess.Popen(
             [sys.executable, "-m", "services.recorder", "--out", str(out)],
-            env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+            env=env,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            text=True,
         )
         time.sleep(2.0)
         for step, rate in enumerate(rates):
@@ -89,10 +95,24 @@ def main(argv: list[str] | None = None) -> int:
             count = int(per_pub * seconds)
             procs = [
                 subprocess.Popen(
-                    [sys.executable, "-m", "benchmarks.bus_load", "--key",
-                     f"bench/robot/{p + 1}/com_cmd_s{step}", "--count", str(count),
-                     "--rate", str(per_pub), "--sender", f"pub{p}", "--linger", "1.0"],
-                    env=env, stdout=subprocess.PIPE, text=True,
+                    [
+                        sys.executable,
+                        "-m",
+                        "benchmarks.bus_load",
+                        "--key",
+                        f"bench/robot/{p + 1}/com_cmd_s{step}",
+                        "--count",
+                        str(count),
+                        "--rate",
+                        str(per_pub),
+                        "--sender",
+                        f"pub{p}",
+                        "--linger",
+                        "1.0",
+                    ],
+                    env=env,
+                    stdout=subprocess.PIPE,
+                    text=True,
                 )
                 for p in range(publishers)
             ]
@@ -125,11 +145,13 @@ def main(argv: list[str] | None = None) -> int:
         )
         ok = len(got) == sent and in_order
         lost = sum(
-            int(v) for k, v in contents.metadata["loss"].items() if k.endswith(f"_s{step}#pub0")
-            or k.endswith(f"_s{step}#pub1")
+            int(v)
+            for k, v in contents.metadata["loss"].items()
+            if k.endswith(f"_s{step}#pub0") or k.endswith(f"_s{step}#pub1")
         )
         print(
-            f"  offered {rate:6d} msg/s (achieved {achieved:8.0f}): recorded {len(got):6d}/{sent:6d}"
+            f"  offered {rate:6d} msg/s (achieved {achieved:8.0f}): "
+            f"recorded {len(got):6d}/{sent:6d}"
             f"  lost {lost}  {'ok' if ok and lost == 0 else 'LOSS'}"
         )
         if ok and lost == 0:

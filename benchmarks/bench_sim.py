@@ -30,8 +30,14 @@ def _commands(world: SimWorld) -> dict[int, ComCmd]:
     cmds = {}
     for r in (1, 2):
         x, y, yaw = robot_pose(c, sc.model.L, r)
-        cmds[r] = ComCmd(header=header(0.0, 0, "bench", 0), robot=r, com=[x, y],
-                         com_vel=[0.0, 0.0], com_acc=[0.0, 0.0], yaw=yaw)
+        cmds[r] = ComCmd(
+            header=header(0.0, 0, "bench", 0),
+            robot=r,
+            com=[x, y],
+            com_vel=[0.0, 0.0],
+            com_acc=[0.0, 0.0],
+            yaw=yaw,
+        )
     return cmds
 
 
@@ -66,11 +72,15 @@ def main(argv: list[str] | None = None) -> int:
 
     T = world.T
     print(f"ticks: {ticks} + {ticks} (T = {T * 1000:.2f} ms, {world.substeps} physics substeps)")
-    print(f"world alone:            {1e6 * world_only / ticks:8.1f} us/tick  "
-          f"{ticks * T / world_only:6.1f} sim s per wall s   (best block {1e6 * best_world:6.1f})")
-    print(f"tick + sensors + truth: {1e6 * full / ticks:8.1f} us/tick  "
-          f"{ticks * T / full:6.1f} sim s per wall s   (best block {1e6 * best_full:6.1f})"
-          f"  ({nbytes / ticks:.0f} JSON bytes/tick)")
+    print(
+        f"world alone:            {1e6 * world_only / ticks:8.1f} us/tick  "
+        f"{ticks * T / world_only:6.1f} sim s per wall s   (best block {1e6 * best_world:6.1f})"
+    )
+    print(
+        f"tick + sensors + truth: {1e6 * full / ticks:8.1f} us/tick  "
+        f"{ticks * T / full:6.1f} sim s per wall s   (best block {1e6 * best_full:6.1f})"
+        f"  ({nbytes / ticks:.0f} JSON bytes/tick)"
+    )
     print(f"ratio full / world alone: {full / world_only:.2f}")
     return 0
 

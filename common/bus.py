@@ -14,6 +14,7 @@ Payloads are JSON (:mod:`common.messages`); the encoding field is never relied o
 
 from __future__ import annotations
 
+import contextlib
 import os
 import threading
 from collections.abc import Callable
@@ -51,9 +52,7 @@ class BusConfig:
         )
 
     def zenoh_config(self) -> zenoh.Config:
-        conf = (
-            zenoh.Config.from_file(str(self.config_file)) if self.config_file else zenoh.Config()
-        )
+        conf = zenoh.Config.from_file(str(self.config_file)) if self.config_file else zenoh.Config()
         conf.insert_json5("mode", f'"{self.mode}"')
         endpoints = ", ".join(f'"{e}"' for e in self.connect)
         conf.insert_json5("connect/endpoints", f"[{endpoints}]")
@@ -141,7 +140,9 @@ class Bus:
         self._declared.append(sub)
         return sub
 
-    def subscribe_raw(self, key: str, on_sample: Callable[[zenoh.Sample], None]) -> zenoh.Subscriber:
+    def subscribe_raw(
+        self, key: str, on_sample: Callable[[zenoh.Sample], None]
+    ) -> zenoh.Subscriber:
         sub = self.session.declare_subscriber(key, on_sample)
         self._declared.append(sub)
         return sub
@@ -176,7 +177,7 @@ class Bus:
     def watch_liveliness(
         self, key_expr: str, on_change: Callable[[str, bool], None]
     ) -> zenoh.Subscriber:
-        """Call ``on_change(key, alive)`` for every token appearing or vanishing, history included."""
+        """Call ``on_change(key, alive)`` for every token appearing or vanishing (with history)."""
 
         def handler(sample: zenoh.Sample) -> None:
             on_change(str(sample.key_expr), sample.kind == zenoh.SampleKind.PUT)
@@ -194,10 +195,8 @@ class Bus:
 
     def close(self) -> None:
         for entity in reversed(self._declared):
-            try:
+            with contextlib.suppress(zenoh.ZError):  # already gone with its session
                 entity.undeclare()
-            except zenoh.ZError:
-                pass  # already gone with its session
         self._declared.clear()
         self.session.close()
 

@@ -63,7 +63,13 @@ def state_matrices(T: float) -> tuple[Array, Array]:
 
 
 def output_matrix(
-    *, M: float, m0: float, K1: float, K2: float, z_c: float, g: float,
+    *,
+    M: float,
+    m0: float,
+    K1: float,
+    K2: float,
+    z_c: float,
+    g: float,
     printed_eq14: bool = False,
 ) -> Array:
     """C (2×6) of eq. 14 in its derived, consistent form (M̂_i, ``(K_eq/K1) m0/2``).
@@ -90,8 +96,17 @@ def output_matrix(
 
 
 def zmp_offset(
-    *, M: float, m0: float, K1: float, K2: float, z_c: float, g: float,
-    L: float, x1_href: float, x2_href: float, printed_eq14: bool = False,
+    *,
+    M: float,
+    m0: float,
+    K1: float,
+    K2: float,
+    z_c: float,
+    g: float,
+    L: float,
+    x1_href: float,
+    x2_href: float,
+    printed_eq14: bool = False,
 ) -> Array:
     """The constant ZMP terms that eq. 10 removes: p_zmp = C X + offset, m (2,)."""
     ke = k_eq(K1, K2)
@@ -142,8 +157,11 @@ class AxisModel:
 
 
 def axis_model(
-    cfg: ModelConfig, axis: Axis = "sagittal", m0: float | None = None,
-    *, printed_eq14: bool = False,
+    cfg: ModelConfig,
+    axis: Axis = "sagittal",
+    m0: float | None = None,
+    *,
+    printed_eq14: bool = False,
 ) -> AxisModel:
     """Build the model of ``axis`` from the config, with carried mass ``m0`` (default cfg.m0).
 

@@ -28,7 +28,9 @@ def axis_direction(theta: float) -> npt.NDArray[np.float64]:
     return np.array([math.cos(theta), math.sin(theta)])
 
 
-def robot_pose(center: tuple[float, float, float], L: float, robot: int) -> tuple[float, float, float]:
+def robot_pose(
+    center: tuple[float, float, float], L: float, robot: int
+) -> tuple[float, float, float]:
     """Torso (CoM) pose (x, y, yaw) of ``robot`` for an object centre pose and CoM distance L, m."""
     x, y, theta = center
     sign = -1.0 if robot == 1 else 1.0
@@ -47,18 +49,14 @@ def center_pose(
     return (x, y, theta)
 
 
-def to_axis_frame(
-    point: npt.ArrayLike, theta: float
-) -> npt.NDArray[np.float64]:
+def to_axis_frame(point: npt.ArrayLike, theta: float) -> npt.NDArray[np.float64]:
     """World xy → (along the carrying axis, lateral) components, same origin."""
     p = np.asarray(point, dtype=float)
     c, s = math.cos(theta), math.sin(theta)
     return np.array([c * p[..., 0] + s * p[..., 1], -s * p[..., 0] + c * p[..., 1]]).T
 
 
-def from_axis_frame(
-    point: npt.ArrayLike, theta: float
-) -> npt.NDArray[np.float64]:
+def from_axis_frame(point: npt.ArrayLike, theta: float) -> npt.NDArray[np.float64]:
     """(along, lateral) components → world xy, same origin."""
     p = np.asarray(point, dtype=float)
     c, s = math.cos(theta), math.sin(theta)

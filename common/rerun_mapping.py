@@ -145,7 +145,9 @@ class RerunMapper:
                 ),
             )
             if robot.support_polygon:
-                ring = [(p[0], p[1], 0.002) for p in [*robot.support_polygon, robot.support_polygon[0]]]
+                ring = [
+                    (p[0], p[1], 0.002) for p in [*robot.support_polygon, robot.support_polygon[0]]
+                ]
                 self.rec.log(f"{base}/support", rr.LineStrips3D([ring], colors=[COLORS[i]]))
             self.rec.log(
                 f"{base}/zmp",
@@ -218,7 +220,9 @@ class RerunMapper:
             )
 
     def _error(self, _key: str, msg: m.Error) -> None:
-        self.rec.log("log/errors", rr.TextLog(f"{msg.service} {msg.key}: {msg.reason}", level="WARN"))
+        self.rec.log(
+            "log/errors", rr.TextLog(f"{msg.service} {msg.key}: {msg.reason}", level="WARN")
+        )
 
 
 _HANDLERS = {

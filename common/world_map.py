@@ -72,9 +72,7 @@ def inscribed_radius(scenario: Scenario) -> float:
     return 0.5 * min(table.length, table.width)
 
 
-def place_rects(
-    rects: Iterable[Rect], pose: tuple[float, float, float]
-) -> list[Rect]:
+def place_rects(rects: Iterable[Rect], pose: tuple[float, float, float]) -> list[Rect]:
     """Body-frame rectangles → world-frame rectangles for a body pose (x, y, θ)."""
     x, y, th = pose
     c, s = math.cos(th), math.sin(th)
@@ -136,9 +134,7 @@ def footprint_cell_offsets(
     return unique_cells(np.concatenate(parts))
 
 
-def swept_cell_offsets(
-    rects: Iterable[Rect], poses: npt.ArrayLike, resolution: float
-) -> IntArray:
+def swept_cell_offsets(rects: Iterable[Rect], poses: npt.ArrayLike, resolution: float) -> IntArray:
     """Unique cells (N, 2) touched by body rectangles at any of the body poses (M, 3).
 
     Vectorised over poses; poses are relative to a cell centre at the origin (as in
@@ -268,8 +264,6 @@ class WorldMap:
         occ = self.occupied_cells(cells).reshape(cx.shape)
         return (occ & inside).any(axis=1)
 
-    def footprint_collides(
-        self, rects: Iterable[Rect], pose: tuple[float, float, float]
-    ) -> bool:
+    def footprint_collides(self, rects: Iterable[Rect], pose: tuple[float, float, float]) -> bool:
         """Body rectangles (e.g. :func:`system_footprint`) at a body pose touch an occupied cell."""
         return any(self.rect_collides(r) for r in place_rects(rects, pose))

@@ -137,7 +137,7 @@ def _port_open(port: int) -> bool:
 @pytest.fixture(scope="module")
 def bus_env(tmp_path_factory: pytest.TempPathFactory) -> Iterator[BusEnv]:
     tmp = tmp_path_factory.mktemp("bus")
-    env, router = start_router(tmp)
+    env, _router = start_router(tmp)
     yield env
     for proc in reversed(env.procs):
         proc.stop()

@@ -1,4 +1,4 @@
-"""Generators of malformed payloads: bad JSON, wrong types, missing fields, NaN/inf, huge strings."""
+"""Malformed payloads: bad JSON, wrong types, missing fields, NaN/inf, huge strings."""
 
 from __future__ import annotations
 
@@ -23,7 +23,9 @@ def malformed_payloads(n: int, valid: dict, seed: int = 0) -> list[bytes]:
         lambda: json.dumps(_without(valid, rng.choice(fields))).encode(),
         lambda: json.dumps({**valid, rng.choice(fields): float("nan")}).encode(),
         lambda: json.dumps({**valid, rng.choice(fields): float("inf")}).encode(),
-        lambda: json.dumps({**valid, rng.choice(fields): "x" * rng.randint(3000, 200_000)}).encode(),
+        lambda: json.dumps(
+            {**valid, rng.choice(fields): "x" * rng.randint(3000, 200_000)}
+        ).encode(),
         lambda: json.dumps({**valid, f"extra_{rng.randint(0, 9)}": 1}).encode(),
         lambda: json.dumps([valid]).encode(),
         lambda: b"",

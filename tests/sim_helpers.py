@@ -18,23 +18,46 @@ def start_poses(world: SimWorld) -> dict[int, tuple[float, float, float]]:
     return {r: robot_pose(c, sc.model.L, r) for r in (1, 2)}
 
 
-def com_cmd(world: SimWorld, robot: int, x: float, y: float, yaw: float,
-            vx: float = 0.0, vy: float = 0.0, ax: float = 0.0, ay: float = 0.0) -> ComCmd:
+def com_cmd(
+    world: SimWorld,
+    robot: int,
+    x: float,
+    y: float,
+    yaw: float,
+    vx: float = 0.0,
+    vy: float = 0.0,
+    ax: float = 0.0,
+    ay: float = 0.0,
+) -> ComCmd:
     return ComCmd(
         header=header(world.time, world.tick, "central_mpc", world.tick),
-        robot=robot, com=[x, y], com_vel=[vx, vy], com_acc=[ax, ay], yaw=yaw,
+        robot=robot,
+        com=[x, y],
+        com_vel=[vx, vy],
+        com_acc=[ax, ay],
+        yaw=yaw,
     )
 
 
 def arm_cmd(world: SimWorld, robot: int, targets: dict[str, float]) -> ArmCmd:
     return ArmCmd(
         header=header(world.time, world.tick, f"robot_agent.{robot}", world.tick),
-        robot=robot, joint_targets=targets,
+        robot=robot,
+        joint_targets=targets,
     )
 
 
-def pace_steps(x0: float, y0: float, yaw: float, n: int, length: float,
-               t0: float, duration: float, ds_ratio: float, separation: float) -> list[Footstep]:
+def pace_steps(
+    x0: float,
+    y0: float,
+    yaw: float,
+    n: int,
+    length: float,
+    t0: float,
+    duration: float,
+    ds_ratio: float,
+    separation: float,
+) -> list[Footstep]:
     """A simple pace gait along +x: both feet of one side... alternate left/right supports."""
     steps = []
     for k in range(n):
@@ -42,6 +65,14 @@ def pace_steps(x0: float, y0: float, yaw: float, n: int, length: float,
         off = 0.5 * separation if side == "left" else -0.5 * separation
         x = x0 + (k + 1) * length
         t_start = t0 + k * duration
-        steps.append(Footstep(x=x, y=y0 + off, yaw=yaw, side=side,
-                              t_start=t_start, t_end=t_start + duration * (1 + ds_ratio)))
+        steps.append(
+            Footstep(
+                x=x,
+                y=y0 + off,
+                yaw=yaw,
+                side=side,
+                t_start=t_start,
+                t_end=t_start + duration * (1 + ds_ratio),
+            )
+        )
     return steps

@@ -16,8 +16,14 @@ def nominal(robot=1, n=8):
     # Pair walks along +x (θ = 0): robot 1 faces 0, robot 2 faces π; both move +x.
     yaw = 0.0 if robot == 1 else 3.141592653589793
     return [
-        Footstep(x=k * LEN, y=0.05 if k % 2 else -0.05, yaw=yaw,
-                 side="left" if k % 2 else "right", t_start=k * STEP, t_end=(k + 1.3) * STEP)
+        Footstep(
+            x=k * LEN,
+            y=0.05 if k % 2 else -0.05,
+            yaw=yaw,
+            side="left" if k % 2 else "right",
+            t_start=k * STEP,
+            t_end=(k + 1.3) * STEP,
+        )
         for k in range(n)
     ]
 

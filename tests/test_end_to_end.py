@@ -27,10 +27,22 @@ from tests.conftest import ROOT, ZENOH_CLI, _port_open, free_port, wait_for
 pytestmark = pytest.mark.slow
 SCENARIOS = ROOT / "scenarios"
 EXPECTED_KEYS = (
-    "sim/clock", "sim/truth", "robot/1/sensors", "robot/2/sensors", "robot/1/state",
-    "robot/2/state", "robot/1/footsteps", "robot/2/footsteps", "robot/1/arm_cmd",
-    "robot/2/arm_cmd", "robot/1/com_cmd", "robot/2/com_cmd", "mpc/plan", "planner/path",
-    "planner/footsteps", "cmd/goal",
+    "sim/clock",
+    "sim/truth",
+    "robot/1/sensors",
+    "robot/2/sensors",
+    "robot/1/state",
+    "robot/2/state",
+    "robot/1/footsteps",
+    "robot/2/footsteps",
+    "robot/1/arm_cmd",
+    "robot/2/arm_cmd",
+    "robot/1/com_cmd",
+    "robot/2/com_cmd",
+    "mpc/plan",
+    "planner/path",
+    "planner/footsteps",
+    "cmd/goal",
 )
 
 
@@ -50,9 +62,22 @@ class Run:
         self.root = f"e2e{uuid.uuid4().hex[:6]}"
         self.log_path = self.tmp / "up.log"
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", "services.launcher.up", "--endpoint", self.endpoint,
-             "--root", self.root, "--out", str(self.tmp / "runs"), "--quiet", *self.args],
-            cwd=ROOT, stdout=open(self.log_path, "wb"), stderr=subprocess.STDOUT,  # noqa: SIM115
+            [
+                sys.executable,
+                "-m",
+                "services.launcher.up",
+                "--endpoint",
+                self.endpoint,
+                "--root",
+                self.root,
+                "--out",
+                str(self.tmp / "runs"),
+                "--quiet",
+                *self.args,
+            ],
+            cwd=ROOT,
+            stdout=open(self.log_path, "wb"),  # noqa: SIM115 — the process owns it
+            stderr=subprocess.STDOUT,
             env={**os.environ, "NO_COLOR": "1"},
         )
         self._bus = None
@@ -72,8 +97,12 @@ class Run:
         return -1.0 if self.truth is None else self.truth.header.stamp
 
     def zenoh(self, *args: str) -> None:
-        subprocess.run([ZENOH_CLI, "--mode", "client", "--connect", self.endpoint, *args],
-                       check=True, timeout=30, capture_output=True)
+        subprocess.run(
+            [ZENOH_CLI, "--mode", "client", "--connect", self.endpoint, *args],
+            check=True,
+            timeout=30,
+            capture_output=True,
+        )
 
     def wait(self, timeout: float) -> int:
         try:
@@ -135,10 +164,19 @@ def test_default_scenario_reaches_the_goal_safely_and_records_everything(default
 def test_the_run_converts_to_rrd_that_rerun_verifies(default_run, tmp_path: Path) -> None:
     run, _ = default_run
     rrd = tmp_path / "run.rrd"
-    subprocess.run([sys.executable, "-m", "services.recorder.replay", str(run.mcap()), "--rrd",
-                    str(rrd)], cwd=ROOT, check=True, timeout=600, capture_output=True)
-    verify = subprocess.run([str(Path(sys.executable).with_name("rerun")), "rrd", "verify",
-                             str(rrd)], capture_output=True, text=True, timeout=600)
+    subprocess.run(
+        [sys.executable, "-m", "services.recorder.replay", str(run.mcap()), "--rrd", str(rrd)],
+        cwd=ROOT,
+        check=True,
+        timeout=600,
+        capture_output=True,
+    )
+    verify = subprocess.run(
+        [str(Path(sys.executable).with_name("rerun")), "rrd", "verify", str(rrd)],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert verify.returncode == 0, verify.stdout + verify.stderr
 
 
@@ -170,7 +208,9 @@ def test_heavy_payload_mass_estimate_converges_and_the_mpc_uses_it(tmp_path: Pat
     assert_transport_ok(report, scenario)
 
 
-def test_slip_injected_with_the_cli_mid_walk_is_recovered_and_the_goal_reached(tmp_path: Path) -> None:
+def test_slip_injected_with_the_cli_mid_walk_is_recovered_and_the_goal_reached(
+    tmp_path: Path,
+) -> None:
     scenario = cfg.load_scenario()
     run = Run(tmp_path, ["--exit-on-goal", "--timeout", "900"])
     run.watch()
@@ -231,7 +271,10 @@ def test_relative_pose_estimate_is_within_5_mm_of_truth_while_walking(default_ru
         c1, c2 = truth.robots[0].com, truth.robots[1].com
         yaw1 = truth.robots[0].yaw
         dx, dy = c2[0] - c1[0], c2[1] - c1[1]
-        true_rel = (math.cos(yaw1) * dx + math.sin(yaw1) * dy, -math.sin(yaw1) * dx + math.cos(yaw1) * dy)
+        true_rel = (
+            math.cos(yaw1) * dx + math.sin(yaw1) * dy,
+            -math.sin(yaw1) * dx + math.cos(yaw1) * dy,
+        )
         est = state.relative_pose
         errors.append(math.hypot(est[0] - true_rel[0], est[1] - true_rel[1]))
     assert len(errors) > 600
@@ -244,8 +287,11 @@ def test_added_payload_is_estimated_within_5_percent_in_2_s(tmp_path: Path) -> N
     run.watch()
     wait_for(lambda: run.sim_time() >= 3.0, timeout=300, interval=0.2, what="3 s of sim")
     run.zenoh("put", "-k", f"{run.root}/cmd/sim/payload", "-v", '{"mass": 1.13}')
-    wait_for(lambda: run.truth is not None and run.truth.payload == 1.13, timeout=60,
-             what="payload applied")
+    wait_for(
+        lambda: run.truth is not None and run.truth.payload == 1.13,
+        timeout=60,
+        what="payload applied",
+    )
     seen_at = run.sim_time()
     wait_for(lambda: run.sim_time() >= seen_at + 4.0, timeout=300, what="4 s more")
     run.proc.send_signal(signal.SIGINT)

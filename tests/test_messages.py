@@ -17,8 +17,22 @@ TYPES = all_message_types()
 def test_every_design_message_has_a_type() -> None:
     names = {t.__name__ for t in TYPES}
     for needed in (
-        "Goal", "Stop", "Resume", "Clock", "Truth", "Sensors", "RobotState", "Footsteps",
-        "ArmCmd", "ComCmd", "MpcPlan", "Path", "PlannerFootsteps", "Status", "Error", "Params",
+        "Goal",
+        "Stop",
+        "Resume",
+        "Clock",
+        "Truth",
+        "Sensors",
+        "RobotState",
+        "Footsteps",
+        "ArmCmd",
+        "ComCmd",
+        "MpcPlan",
+        "Path",
+        "PlannerFootsteps",
+        "Status",
+        "Error",
+        "Params",
     ):
         assert needed in names
 

@@ -13,8 +13,10 @@ from services.central_mpc.zmp_reference import ReferenceOffset, zmp_reference_at
 
 
 def steps_at(x, y, t_end=100.0):
-    return [Footstep(x=x, y=y + 0.05, yaw=0.0, side="left", t_start=0.0, t_end=t_end),
-            Footstep(x=x, y=y - 0.05, yaw=0.0, side="right", t_start=0.0, t_end=t_end)]
+    return [
+        Footstep(x=x, y=y + 0.05, yaw=0.0, side="left", t_start=0.0, t_end=t_end),
+        Footstep(x=x, y=y - 0.05, yaw=0.0, side="right", t_start=0.0, t_end=t_end),
+    ]
 
 
 def test_zmp_reference_moves_smoothly_during_double_support():

@@ -50,8 +50,20 @@ def test_piqp_matches_osqp_and_proxqp_with_active_delta_bounds(Q_d):
     lo = np.concatenate([d.b, d.h_l])
     hi = np.concatenate([d.b, d.h_u])
     o = osqp.OSQP()
-    o.setup(sp.triu(d.P, format="csc"), d.c, Aall, lo, hi, eps_abs=1e-11, eps_rel=1e-11,
-            max_iter=200000, polishing=True, polish_refine_iter=50, delta=1e-10, verbose=False)
+    o.setup(
+        sp.triu(d.P, format="csc"),
+        d.c,
+        Aall,
+        lo,
+        hi,
+        eps_abs=1e-11,
+        eps_rel=1e-11,
+        max_iter=200000,
+        polishing=True,
+        polish_refine_iter=50,
+        delta=1e-10,
+        verbose=False,
+    )
     z_osqp = o.solve().x
 
     # ProxQP dense, same data
@@ -71,10 +83,20 @@ def test_piqp_matches_osqp_and_proxqp_with_active_delta_bounds(Q_d):
     n, nr = qp.n_stage, qp.n_rows
     G = d.G[:nr, :n]
     hard = osqp.OSQP()
-    hard.setup(sp.triu(d.P[:n, :n], format="csc"), d.c[:n], sp.vstack([d.A[:, :n], G], "csc"),
-               np.concatenate([d.b, d.h_l[nr:2 * nr]]), np.concatenate([d.b, d.h_u[:nr]]),
-               eps_abs=1e-11, eps_rel=1e-11, max_iter=200000, polishing=True, polish_refine_iter=50,
-               delta=1e-10, verbose=False)
+    hard.setup(
+        sp.triu(d.P[:n, :n], format="csc"),
+        d.c[:n],
+        sp.vstack([d.A[:, :n], G], "csc"),
+        np.concatenate([d.b, d.h_l[nr : 2 * nr]]),
+        np.concatenate([d.b, d.h_u[:nr]]),
+        eps_abs=1e-11,
+        eps_rel=1e-11,
+        max_iter=200000,
+        polishing=True,
+        polish_refine_iter=50,
+        delta=1e-10,
+        verbose=False,
+    )
     assert np.abs(hard.solve().x - z_prox[:n]).max() <= 1e-6 * scale
 
     # the controller's condensed active-set solve of the same problem agrees too
@@ -122,8 +144,7 @@ def test_solver_status_is_checked():
 
 @pytest.mark.parametrize("always_qp", [False, True])
 @pytest.mark.parametrize("zmp_constraints", [False, True])
-def test_state_violating_the_bound_still_solves_and_moves_back_inside(always_qp,
-                                                                      zmp_constraints):
+def test_state_violating_the_bound_still_solves_and_moves_back_inside(always_qp, zmp_constraints):
     """Δx_c(k) = 8 cm > e⁺ = 5 cm (robots placed too far apart, or a slip): the hard
     eq. 20 is infeasible at k+1; the soft one solves and the pair returns inside."""
     mc, cfg = ModelConfig(), MpcConfig(zmp_constraints=zmp_constraints)
@@ -166,8 +187,11 @@ def test_screened_solve_equals_forced_qp_solve(bound):
 
     def cost(s):  # eq. 19 + the slack penalty
         viol = np.maximum(s.delta_xc - cfg.e_plus, 0) + np.maximum(cfg.e_minus - s.delta_xc, 0)
-        return (cfg.Q_e * np.sum((ref - s.zmp) ** 2) + cfg.R * np.sum(s.u**2)
-                + MpcConfig().bound_slack_weight * viol.sum())
+        return (
+            cfg.Q_e * np.sum((ref - s.zmp) ** 2)
+            + cfg.R * np.sum(s.u**2)
+            + MpcConfig().bound_slack_weight * viol.sum()
+        )
 
     assert cost(a) <= cost(b) + 1e-12  # the certified active-set optimum is at least as good
 
@@ -181,5 +205,4 @@ def test_mass_change_rebuilds_model_only_above_threshold():
     x0, ref = walking_reference(mpc.model, mpc.N, 0.0, 0.0)
     forced = AxisMpc(ModelConfig(m0=1.5), MpcConfig(), "sagittal", always_qp=True)
     mpc.always_qp = True
-    np.testing.assert_allclose(mpc.solve(x0, ref).u, forced.solve(x0, ref).u, rtol=1e-6,
-                               atol=1e-6)
+    np.testing.assert_allclose(mpc.solve(x0, ref).u, forced.solve(x0, ref).u, rtol=1e-6, atol=1e-6)

@@ -32,8 +32,14 @@ def test_json_table_is_what_the_generator_produces(table):
 def test_every_heading_has_the_pairs_motion_set(table):
     for h in range(table.headings):
         kinds = Counter(p.kind for p in table.from_heading(h))
-        assert kinds == {"forward": 2, "backward": 2, "sidestep": 2, "turn": 2,
-                         "arc_forward": 2, "arc_backward": 2}
+        assert kinds == {
+            "forward": 2,
+            "backward": 2,
+            "sidestep": 2,
+            "turn": 2,
+            "arc_forward": 2,
+            "arc_backward": 2,
+        }
 
 
 def test_primitives_start_and_end_on_lattice_states(table):
@@ -41,8 +47,9 @@ def test_primitives_start_and_end_on_lattice_states(table):
     for p in table.primitives:
         x0, y0, t0 = p.samples[0]
         x1, y1, t1 = p.samples[-1]
-        assert (x0, y0) == (0.0, 0.0) and t0 == pytest.approx(heading_angle(p.start_heading,
-                                                                             table.headings))
+        assert (x0, y0) == (0.0, 0.0) and t0 == pytest.approx(
+            heading_angle(p.start_heading, table.headings)
+        )
         assert (x1, y1) == pytest.approx((p.dx * res, p.dy * res), abs=1e-9)
         assert t1 - t0 == pytest.approx(p.dh * dth, abs=1e-9)
 
@@ -61,8 +68,12 @@ def test_directions_follow_the_heading_within_the_snapping_error(table):
             assert (p.dx, p.dy) == (0, 0)
             continue
         th = heading_angle(p.start_heading, table.headings) + 0.5 * p.dh * 2 * math.pi / 16
-        want = {"forward": th, "arc_forward": th, "backward": th + math.pi,
-                "arc_backward": th + math.pi}.get(p.kind)
+        want = {
+            "forward": th,
+            "arc_forward": th,
+            "backward": th + math.pi,
+            "arc_backward": th + math.pi,
+        }.get(p.kind)
         got = math.atan2(p.dy, p.dx)
         if want is None:  # sidestep: perpendicular to the heading
             assert abs(abs(math.remainder(got - th, 2 * math.pi)) - math.pi / 2) < 0.2

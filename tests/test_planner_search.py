@@ -30,8 +30,9 @@ def _pose(p: Pose2D) -> tuple[float, float, float]:
 
 def _scenario(world: WorldConfig) -> Scenario:
     base = load_scenario()  # keeps the default's L = 0.8 m and table
-    return msgspec.structs.replace(base, world=msgspec.structs.replace(
-        world, table=base.world.table))
+    return msgspec.structs.replace(
+        base, world=msgspec.structs.replace(world, table=base.world.table)
+    )
 
 
 def _min_clearance_along(poses, scenario, step=0.005, yaw_step=0.005) -> float:
@@ -98,12 +99,27 @@ def test_default_scenario_path_is_collision_free_under_an_exact_finer_check(defa
 
 
 SMALL_WORLDS = [
-    WorldConfig(size_x=2.6, size_y=2.0, obstacles=[Cylinder(x=1.3, y=1.0, radius=0.15)],
-                start=Pose2D(x=0.7, y=0.5), goal=Pose2D(x=1.9, y=1.5, yaw=0.0)),
-    WorldConfig(size_x=2.4, size_y=2.2, obstacles=[Box(x=1.2, y=0.9, yaw=0.5, size_x=0.3,
-                size_y=0.2)], start=Pose2D(x=0.7, y=0.5), goal=Pose2D(x=1.6, y=1.6, yaw=1.5708)),
-    WorldConfig(size_x=2.2, size_y=1.8, obstacles=[], start=Pose2D(x=0.8, y=0.6, yaw=0.3),
-                goal=Pose2D(x=1.3, y=1.1, yaw=-0.4)),
+    WorldConfig(
+        size_x=2.6,
+        size_y=2.0,
+        obstacles=[Cylinder(x=1.3, y=1.0, radius=0.15)],
+        start=Pose2D(x=0.7, y=0.5),
+        goal=Pose2D(x=1.9, y=1.5, yaw=0.0),
+    ),
+    WorldConfig(
+        size_x=2.4,
+        size_y=2.2,
+        obstacles=[Box(x=1.2, y=0.9, yaw=0.5, size_x=0.3, size_y=0.2)],
+        start=Pose2D(x=0.7, y=0.5),
+        goal=Pose2D(x=1.6, y=1.6, yaw=1.5708),
+    ),
+    WorldConfig(
+        size_x=2.2,
+        size_y=1.8,
+        obstacles=[],
+        start=Pose2D(x=0.8, y=0.6, yaw=0.3),
+        goal=Pose2D(x=1.3, y=1.1, yaw=-0.4),
+    ),
 ]
 
 
@@ -168,8 +184,9 @@ def test_start_on_an_obstacle_is_refused(default_plan):
 
 
 def test_goal_behind_a_closed_wall_gives_no_path():
-    world = WorldConfig(size_x=3.0, size_y=1.6,
-                        obstacles=[Box(x=1.5, y=0.8, size_x=0.1, size_y=1.6)])
+    world = WorldConfig(
+        size_x=3.0, size_y=1.6, obstacles=[Box(x=1.5, y=0.8, size_x=0.1, size_y=1.6)]
+    )
     planner = Planner(_scenario(world))
     with pytest.raises(NoPathFound, match="no collision-free path"):
         planner.plan((0.7, 0.8, math.pi / 2), (2.3, 0.8, math.pi / 2))

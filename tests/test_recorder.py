@@ -17,7 +17,9 @@ from tests.conftest import PYTHON, ROOT, BusEnv, Proc, wait_for
 
 
 def start_recorder(bus_env: BusEnv, out: Path, *extra: str) -> Proc:
-    proc = bus_env.spawn(f"recorder-{out.name}", "-m", "services.recorder", "--out", str(out), *extra)
+    proc = bus_env.spawn(
+        f"recorder-{out.name}", "-m", "services.recorder", "--out", str(out), *extra
+    )
     with bus_env.bus() as bus:
         wait_for(
             lambda: bus.alive(bus.keys.alive("recorder")) or not proc.alive(),
@@ -42,9 +44,23 @@ def test_ten_thousand_messages_from_three_publishers_are_all_recorded_in_order(
     counts = [3334, 3333, 3333]
     loaders = [
         subprocess.Popen(
-            [PYTHON, "-m", "benchmarks.bus_load", "--key", key, "--count", str(n),
-             "--rate", "800", "--sender", f"load{i}"],
-            cwd=ROOT, env=bus_env.env, stdout=subprocess.PIPE, text=True,
+            [
+                PYTHON,
+                "-m",
+                "benchmarks.bus_load",
+                "--key",
+                key,
+                "--count",
+                str(n),
+                "--rate",
+                "800",
+                "--sender",
+                f"load{i}",
+            ],
+            cwd=ROOT,
+            env=bus_env.env,
+            stdout=subprocess.PIPE,
+            text=True,
         )
         for i, (key, n) in enumerate(zip(keys, counts, strict=True))
     ]
@@ -56,7 +72,9 @@ def test_ten_thousand_messages_from_three_publishers_are_all_recorded_in_order(
     messages, contents = read_run(only_run(tmp_path / "load"))
     for key, n in zip(keys, counts, strict=True):
         seqs = [json.loads(x.payload)["header"]["seq"] for x in messages if x.key == key]
-        assert seqs == list(range(n)), f"{key}: {len(seqs)} of {n}, in order: {seqs == sorted(seqs)}"
+        assert seqs == list(range(n)), (
+            f"{key}: {len(seqs)} of {n}, in order: {seqs == sorted(seqs)}"
+        )
     assert contents.metadata["loss"]["total_lost"] == "0"
     assert not contents.truncated
     assert "lost=0" in recorder.log()
@@ -80,7 +98,9 @@ def test_run_file_has_schemas_attachments_and_metadata(bus_env: BusEnv, tmp_path
         channel = channels[f"{bus_env.root}/robot/1/com_cmd"]
         schema = summary.schemas[channel.schema_id]
         assert (schema.name, schema.encoding, channel.message_encoding) == (
-            "tandem.ComCmd", "jsonschema", "json"
+            "tandem.ComCmd",
+            "jsonschema",
+            "json",
         )
         assert json.loads(schema.data) == m.json_schema(m.ComCmd)
         attachments = {a.name for a in reader.iter_attachments()}
@@ -89,7 +109,7 @@ def test_run_file_has_schemas_attachments_and_metadata(bus_env: BusEnv, tmp_path
         assert metadata["tandem"]["eclipse-zenoh"]
         assert "--out" in metadata["tandem"]["command_line"]
         assert metadata["loss"]["total_lost"] == "0"
-        _, channel_, message = next(iter(reader.iter_messages(topics=[channel.topic])))
+        _, _, message = next(iter(reader.iter_messages(topics=[channel.topic])))
         assert message.publish_time == int(0.5e9)
 
 
@@ -108,7 +128,9 @@ def test_killed_recorder_leaves_a_readable_file_missing_at_most_a_second(
     key = f"{bus_env.root}/robot/2/com_cmd"
     loader = subprocess.Popen(
         [PYTHON, "-m", "benchmarks.bus_load", "--key", key, "--count", "100000", "--rate", "500"],
-        cwd=ROOT, env=bus_env.env, stdout=subprocess.DEVNULL,
+        cwd=ROOT,
+        env=bus_env.env,
+        stdout=subprocess.DEVNULL,
     )
     time.sleep(4.0)
     killed_at = time.time()
@@ -126,7 +148,10 @@ def test_killed_recorder_leaves_a_readable_file_missing_at_most_a_second(
     recovered = tmp_path / "recovered.mcap"
     subprocess.run(
         [PYTHON, "-m", "services.recorder.replay", str(path), "--recover", str(recovered)],
-        cwd=ROOT, check=True, timeout=60, capture_output=True,
+        cwd=ROOT,
+        check=True,
+        timeout=60,
+        capture_output=True,
     )
     with open(recovered, "rb") as f:
         reader = make_reader(f)
@@ -135,13 +160,19 @@ def test_killed_recorder_leaves_a_readable_file_missing_at_most_a_second(
     assert n == len(stamps)
     replay = subprocess.run(
         [PYTHON, "-m", "services.recorder.replay", str(path)],
-        cwd=ROOT, env=bus_env.env, capture_output=True, text=True, timeout=60,
+        cwd=ROOT,
+        env=bus_env.env,
+        capture_output=True,
+        text=True,
+        timeout=60,
     )
     assert replay.returncode == 0, replay.stderr
     assert "truncated" in replay.stdout
 
 
-def test_zenoh_cli_put_reaches_a_subscriber_and_is_recorded(bus_env: BusEnv, tmp_path: Path) -> None:
+def test_zenoh_cli_put_reaches_a_subscriber_and_is_recorded(
+    bus_env: BusEnv, tmp_path: Path
+) -> None:
     recorder = start_recorder(bus_env, tmp_path / "cli")
     got: list[m.Goal] = []
     with bus_env.bus() as bus:
@@ -166,13 +197,19 @@ def recorded_run(bus_env: BusEnv, tmp_path_factory: pytest.TempPathFactory) -> P
     key = f"{bus_env.root}/robot/1/com_cmd"
     subprocess.run(
         [PYTHON, "-m", "benchmarks.bus_load", "--key", key, "--count", "300", "--rate", "300"],
-        cwd=ROOT, env=bus_env.env, check=True, timeout=60, capture_output=True,
+        cwd=ROOT,
+        env=bus_env.env,
+        check=True,
+        timeout=60,
+        capture_output=True,
     )
     recorder.stop()
     return only_run(out)
 
 
-def test_replay_to_bus_reproduces_keys_payloads_and_order(bus_env: BusEnv, recorded_run: Path) -> None:
+def test_replay_to_bus_reproduces_keys_payloads_and_order(
+    bus_env: BusEnv, recorded_run: Path
+) -> None:
     recorded, _ = read_run(recorded_run)
     expected = [(x.key, x.payload) for x in recorded if "/alive/" not in x.key]
     heard: list[tuple[str, bytes]] = []
@@ -186,9 +223,22 @@ def test_replay_to_bus_reproduces_keys_payloads_and_order(bus_env: BusEnv, recor
         bus.subscribe_raw(f"{bus_env.root}/robot/**", on_sample)
         time.sleep(0.3)
         replay = subprocess.run(
-            [PYTHON, "-m", "services.recorder.replay", str(recorded_run), "--to-bus",
-             "--rate", "4", "--topics", "/robot/"],
-            cwd=ROOT, env=bus_env.env, capture_output=True, text=True, timeout=60,
+            [
+                PYTHON,
+                "-m",
+                "services.recorder.replay",
+                str(recorded_run),
+                "--to-bus",
+                "--rate",
+                "4",
+                "--topics",
+                "/robot/",
+            ],
+            cwd=ROOT,
+            env=bus_env.env,
+            capture_output=True,
+            text=True,
+            timeout=60,
         )
         assert replay.returncode == 0, replay.stderr
         wait_for(lambda: len(heard) >= len(expected), timeout=10, what="all replayed messages")
@@ -199,7 +249,10 @@ def test_replay_to_rrd_passes_rerun_verify(recorded_run: Path, tmp_path: Path) -
     rrd = tmp_path / "run.rrd"
     subprocess.run(
         [PYTHON, "-m", "services.recorder.replay", str(recorded_run), "--rrd", str(rrd)],
-        cwd=ROOT, check=True, timeout=120, capture_output=True,
+        cwd=ROOT,
+        check=True,
+        timeout=120,
+        capture_output=True,
     )
     rerun = str(Path(PYTHON).with_name("rerun"))
     verify = subprocess.run([rerun, "rrd", "verify", str(rrd)], capture_output=True, text=True)

@@ -39,7 +39,9 @@ def test_thousand_malformed_payloads_each_get_an_error_and_the_service_keeps_ser
         time.sleep(0.3)
         for payload in payloads:
             bus.session.put(target, payload, congestion_control=zenoh.CongestionControl.BLOCK)
-        wait_for(lambda: len(errors) >= 1000, timeout=60, what=f"1000 error replies (got {len(errors)})")
+        wait_for(
+            lambda: len(errors) >= 1000, timeout=60, what=f"1000 error replies (got {len(errors)})"
+        )
         replies = bus.get(bus.keys.status("recorder"))
     assert len(errors) == 1000
     assert all(e.key == target and e.reason for e in errors)
@@ -102,8 +104,10 @@ def test_malformed_payloads_on_every_key_the_planner_listens_to_are_each_answere
         wait_for(lambda: bus.alive(bus.keys.alive("planner")), timeout=60, what="planner up")
         targets = {
             bus.keys.goal: {"x": 2.0, "y": 1.0},  # required fields only: any cut breaks it
-            bus.keys.clock: {"header": {"stamp": 0.0, "tick": 0, "sender": "s", "seq": 0},
-                             "mode": "lockstep"},
+            bus.keys.clock: {
+                "header": {"stamp": 0.0, "tick": 0, "sender": "s", "seq": 0},
+                "mode": "lockstep",
+            },
             bus.keys.state(1): {"robot": 1, "com": [0.0, 0.0, 0.0], "walking": True},
             bus.keys.params("planner"): {"name": "planner.safety_margin", "value": 0.05},
         }
@@ -114,8 +118,9 @@ def test_malformed_payloads_on_every_key_the_planner_listens_to_are_each_answere
             for payload in malformed_payloads(250, valid, seed=len(sent)):
                 bus.session.put(key, payload, congestion_control=zenoh.CongestionControl.BLOCK)
             sent[key] = 250
-        wait_for(lambda: len(errors) >= 1000, timeout=60,
-                 what=f"1000 error replies (got {len(errors)})")
+        wait_for(
+            lambda: len(errors) >= 1000, timeout=60, what=f"1000 error replies (got {len(errors)})"
+        )
         status = m.decode(bus.get(bus.keys.status("planner"))[0][1], m.Status)
     per_key = {key: sum(1 for e in errors if e.key == key) for key in targets}
     assert per_key == sent

@@ -10,18 +10,36 @@ from tests.sim_helpers import arm_cmd, com_cmd, pace_steps, start_poses
 
 def _run(n: int) -> list[bytes]:
     sc = load_scenario()
-    faults = [Fault(at_s=1.0, kind="push", robot=1, fx=3.0, duration_s=0.5),
-              Fault(at_s=2.0, kind="slip", robot=2, dx=0.02)]
-    sc = type(sc)(**{**{f: getattr(sc, f) for f in sc.__struct_fields__},
-                     "world": type(sc.world)(**{**{f: getattr(sc.world, f)
-                                                  for f in sc.world.__struct_fields__},
-                                               "faults": faults})})
+    faults = [
+        Fault(at_s=1.0, kind="push", robot=1, fx=3.0, duration_s=0.5),
+        Fault(at_s=2.0, kind="slip", robot=2, dx=0.02),
+    ]
+    sc = type(sc)(
+        **{
+            **{f: getattr(sc, f) for f in sc.__struct_fields__},
+            "world": type(sc.world)(
+                **{
+                    **{f: getattr(sc.world, f) for f in sc.world.__struct_fields__},
+                    "faults": faults,
+                }
+            ),
+        }
+    )
     world = SimWorld(sc)
     poses = start_poses(world)
     g = sc.gait
     steps = {
-        r: pace_steps(poses[r][0], poses[r][1], 0.0, 8, 0.012, 0.2, g.step_duration,
-                      g.double_support_ratio, g.foot_separation)
+        r: pace_steps(
+            poses[r][0],
+            poses[r][1],
+            0.0,
+            8,
+            0.012,
+            0.2,
+            g.step_duration,
+            g.double_support_ratio,
+            g.foot_separation,
+        )
         for r in (1, 2)
     }
     out = []

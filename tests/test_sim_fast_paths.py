@@ -21,8 +21,12 @@ def _walked(n: int = 20):
     poses = start_poses(world)
     for k in range(n):
         x = 0.001 * (k + 1)
-        world.step({r: com_cmd(world, r, poses[r][0] + x, poses[r][1], poses[r][2], vx=0.06)
-                    for r in (1, 2)})
+        world.step(
+            {
+                r: com_cmd(world, r, poses[r][0] + x, poses[r][1], poses[r][2], vx=0.06)
+                for r in (1, 2)
+            }
+        )
     return world
 
 
@@ -57,9 +61,7 @@ def test_noise_is_the_documented_stream():
     ri = world.index.robots[2]
     rng = np.random.default_rng([sim.seed, 2, world.tick])
     acc = world.data.sensordata[ri.imu_acc : ri.imu_acc + 3] + rng.normal(0, sim.imu_noise, 3)
-    gyro = world.data.sensordata[ri.imu_gyro : ri.imu_gyro + 3] + rng.normal(
-        0, sim.gyro_noise, 3
-    )
+    gyro = world.data.sensordata[ri.imu_gyro : ri.imu_gyro + 3] + rng.normal(0, sim.gyro_noise, 3)
     s = world.sensors(2)
     assert s.imu_acc == acc.tolist()
     assert s.imu_gyro == gyro.tolist()

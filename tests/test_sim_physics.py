@@ -74,8 +74,9 @@ def test_com_tracks_a_commanded_trajectory():
         ds = 0.5 * math.pi / Tm * math.sin(math.pi * t / Tm) if t < Tm else 0.0
         dds = 0.5 * (math.pi / Tm) ** 2 * math.cos(math.pi * t / Tm) if t < Tm else 0.0
         cmds = {
-            r: com_cmd(world, r, poses[r][0] + D * s, poses[r][1], poses[r][2],
-                       vx=D * ds, ax=D * dds)
+            r: com_cmd(
+                world, r, poses[r][0] + D * s, poses[r][1], poses[r][2], vx=D * ds, ax=D * dds
+            )
             for r in (1, 2)
         }
         world.step(cmds)

@@ -54,8 +54,10 @@ def test_rect_queries_agree_with_exact_clearance():
     checked_free = checked_hit = 0
     for _ in range(400):
         rect = Rect(
-            float(rng.uniform(0.2, 2.8)), float(rng.uniform(0.2, 1.8)),
-            float(rng.uniform(0.05, 0.4)), float(rng.uniform(0.05, 0.3)),
+            float(rng.uniform(0.2, 2.8)),
+            float(rng.uniform(0.2, 1.8)),
+            float(rng.uniform(0.05, 0.4)),
+            float(rng.uniform(0.05, 0.3)),
             float(rng.uniform(-math.pi, math.pi)),
         )
         clearance = rect_clearance(rect, world)

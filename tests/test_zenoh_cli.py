@@ -30,9 +30,22 @@ class Deployment:
         self.log = tmp / "up.log"
         self.out = tmp / "runs"
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", "services.launcher.up", "--endpoint", self.endpoint,
-             "--root", self.root, "--out", str(self.out), "--no-goal", "--quiet"],
-            cwd=ROOT, stdout=open(self.log, "wb"), stderr=subprocess.STDOUT,  # noqa: SIM115
+            [
+                sys.executable,
+                "-m",
+                "services.launcher.up",
+                "--endpoint",
+                self.endpoint,
+                "--root",
+                self.root,
+                "--out",
+                str(self.out),
+                "--no-goal",
+                "--quiet",
+            ],
+            cwd=ROOT,
+            stdout=open(self.log, "wb"),  # noqa: SIM115 — the process owns it
+            stderr=subprocess.STDOUT,
         )
         self.latest: dict[str, m.Message] = {}
         self.lock = threading.Lock()
@@ -41,8 +54,9 @@ class Deployment:
         from common.bus import Bus, BusConfig
 
         port = int(self.endpoint.rsplit(":", 1)[1])
-        wait_for(lambda: _port_open(port) or self.proc.poll() is not None, timeout=30,
-                 what="the router")
+        wait_for(
+            lambda: _port_open(port) or self.proc.poll() is not None, timeout=30, what="the router"
+        )
         self.bus = Bus(BusConfig(connect=(self.endpoint,), root=self.root), sender="cli-test")
         keys = self.bus.keys
         for i in (1, 2):
@@ -64,7 +78,9 @@ class Deployment:
     def zenoh(self, *args: str, timeout: float = 20.0) -> subprocess.CompletedProcess:
         result = subprocess.run(
             [ZENOH_CLI, "--mode", "client", "--connect", self.endpoint, *args],
-            capture_output=True, text=True, timeout=timeout,
+            capture_output=True,
+            text=True,
+            timeout=timeout,
         )
         assert result.returncode == 0, result.stderr
         return result
@@ -120,11 +136,17 @@ def test_read_a_service_parameters_with_the_cli(deployment: Deployment) -> None:
 
 def test_change_a_parameter_with_the_cli(deployment: Deployment) -> None:
     deployment.zenoh(
-        "put", "-k", deployment.key("central_mpc/params"), "-v", '{"name": "mpc.Q_d", "value": 0.001}'
+        "put",
+        "-k",
+        deployment.key("central_mpc/params"),
+        "-v",
+        '{"name": "mpc.Q_d", "value": 0.001}',
     )
 
     def changed() -> bool:
-        out = deployment.zenoh("get", "-s", deployment.key("central_mpc/params"), "--decoder", "json")
+        out = deployment.zenoh(
+            "get", "-s", deployment.key("central_mpc/params"), "--decoder", "json"
+        )
         return json.loads(out.stdout.strip().splitlines()[-1])["values"]["mpc"]["Q_d"] == 0.001
 
     wait_for(changed, timeout=15, interval=0.5, what="Q_d = 0.001")
@@ -132,9 +154,20 @@ def test_change_a_parameter_with_the_cli(deployment: Deployment) -> None:
 
 def test_subscribe_to_a_robot_state_with_the_cli(deployment: Deployment) -> None:
     proc = subprocess.Popen(
-        [ZENOH_CLI, "--mode", "client", "--connect", deployment.endpoint, "subscribe",
-         "-k", deployment.key("robot/1/state"), "--decoder", "json"],
-        stdout=subprocess.PIPE, text=True,
+        [
+            ZENOH_CLI,
+            "--mode",
+            "client",
+            "--connect",
+            deployment.endpoint,
+            "subscribe",
+            "-k",
+            deployment.key("robot/1/state"),
+            "--decoder",
+            "json",
+        ],
+        stdout=subprocess.PIPE,
+        text=True,
     )
     try:
         line = proc.stdout.readline()  # type: ignore[union-attr]  # one JSON document a line
@@ -149,8 +182,11 @@ def test_send_a_goal_stop_and_resume_with_the_cli(deployment: Deployment) -> Non
     deployment.zenoh(
         "put", "-k", deployment.key("cmd/goal"), "-v", '{"x": 1.3, "y": 0.7, "yaw": 0.0}'
     )
-    wait_for(lambda: deployment.get(deployment.key("planner/path")) is not None, timeout=30,
-             what="the planned path")
+    wait_for(
+        lambda: deployment.get(deployment.key("planner/path")) is not None,
+        timeout=30,
+        what="the planned path",
+    )
     path = deployment.get(deployment.key("planner/path"))
     assert isinstance(path, m.Path)
     assert abs(path.poses[-1][0] - 1.3) < 0.03
@@ -188,11 +224,19 @@ def test_inject_a_slip_with_the_cli(deployment: Deployment) -> None:
     deployment.zenoh("put", "-k", deployment.key("cmd/sim/slip"), "-v", '{"robot": 2, "dx": 0.02}')
     out = deployment.zenoh("get", "-s", deployment.key("simulator/status"), "--decoder", "json")
     wait_for(
-        lambda: json.loads(
-            deployment.zenoh("get", "-s", deployment.key("simulator/status"), "--decoder", "json")
-            .stdout.strip().splitlines()[-1]
-        )["counters"].get("fault.SlipCmd") == 1,
-        timeout=30, interval=0.5, what="the slip applied",
+        lambda: (
+            json.loads(
+                deployment.zenoh(
+                    "get", "-s", deployment.key("simulator/status"), "--decoder", "json"
+                )
+                .stdout.strip()
+                .splitlines()[-1]
+            )["counters"].get("fault.SlipCmd")
+            == 1
+        ),
+        timeout=30,
+        interval=0.5,
+        what="the slip applied",
     )
     del out
     assert com2_x() != before

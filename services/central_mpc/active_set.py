@@ -51,8 +51,9 @@ class CondensedRows:
     """(m,) 1/sqrt(diag M): the unit-diagonal scaling of M's sub-blocks (M spans 1e-7…60)."""
 
 
-def condensed_rows(model: AxisModel, gains: PreviewGains, N: int, *,
-                   zmp_rows: bool) -> CondensedRows:
+def condensed_rows(
+    model: AxisModel, gains: PreviewGains, N: int, *, zmp_rows: bool
+) -> CondensedRows:
     """Rows [Δx_c,1..N] (+ [p_1,1..N, p_2,1..N] with ``zmp_rows``) of the condensed problem."""
     Su = gains.S_u.reshape(N, 6, 2 * N)
     rows = [np.einsum("b,jbc->jc", DELTA_ROW, Su)]
@@ -82,8 +83,9 @@ class DualSolution:
         return np.flatnonzero(self.y)
 
 
-def kkt_residual(d: Array, y: Array, modes: npt.NDArray[np.int8], lo: Array, hi: Array,
-                 rho: float) -> float:
+def kkt_residual(
+    d: Array, y: Array, modes: npt.NDArray[np.int8], lo: Array, hi: Array, rho: float
+) -> float:
     """Largest violation of the optimality conditions of the soft rows, m (∞ if y is off)."""
     up, dn = modes > 0, modes < 0
     if np.any(y[up] < 0.0) or np.any(y[dn] > 0.0) or np.any(np.abs(y) > rho * (1 + 1e-12)):
@@ -100,8 +102,13 @@ def kkt_residual(d: Array, y: Array, modes: npt.NDArray[np.int8], lo: Array, hi:
 
 
 def solve_dual(
-    rows: CondensedRows, d_unc: Array, lo: Array, hi: Array, rho: float,
-    y0: Array | None = None, modes0: npt.NDArray[np.int8] | None = None,
+    rows: CondensedRows,
+    d_unc: Array,
+    lo: Array,
+    hi: Array,
+    rho: float,
+    y0: Array | None = None,
+    modes0: npt.NDArray[np.int8] | None = None,
 ) -> DualSolution | None:
     """Solve the dual above by a primal active-set method on the box −ρ ≤ y ≤ ρ.
 
@@ -122,8 +129,9 @@ def solve_dual(
         modes = np.zeros(d_unc.shape, dtype=np.int8)
     else:
         modes = modes0.copy()
-        y = np.where(modes > 0, np.clip(y0, 0.0, rho),
-                     np.where(modes < 0, np.clip(y0, -rho, 0.0), 0.0))
+        y = np.where(
+            modes > 0, np.clip(y0, 0.0, rho), np.where(modes < 0, np.clip(y0, -rho, 0.0), 0.0)
+        )
         y[modes == 2], y[modes == -2] = rho, -rho
     for it in range(1, MAX_ITER + 1):
         nz = np.flatnonzero(y)

@@ -43,8 +43,14 @@ class AxisMpc:
     """The MPC of one axis (``sagittal`` or ``lateral``) with mass updates."""
 
     def __init__(
-        self, model_cfg: ModelConfig, mpc_cfg: MpcConfig, axis: Axis,
-        *, always_qp: bool = False, cache_size: int = 16, printed_eq14: bool = False,
+        self,
+        model_cfg: ModelConfig,
+        mpc_cfg: MpcConfig,
+        axis: Axis,
+        *,
+        always_qp: bool = False,
+        cache_size: int = 16,
+        printed_eq14: bool = False,
     ) -> None:
         self.model_cfg = model_cfg
         self.cfg = mpc_cfg
@@ -54,14 +60,16 @@ class AxisMpc:
         self.N = horizon_steps(mpc_cfg, model_cfg.T)
         self._cache: dict[float, tuple[AxisModel, PreviewGains, CondensedRows]] = {}
         self._cache_size = cache_size
-        self.qp = AxisQp(axis_model(model_cfg, axis, model_cfg.m0, printed_eq14=printed_eq14),
-                         mpc_cfg, self.N)
+        self.qp = AxisQp(
+            axis_model(model_cfg, axis, model_cfg.m0, printed_eq14=printed_eq14), mpc_cfg, self.N
+        )
         self.model, self.gains, self.rows = self._entry(model_cfg.m0)
         self.qp.set_model(self.model)
         # bounds of the Δx_c rows (eq. 20), m; the ZMP rows' come with each tick
         N = self.N
-        lo_d, hi_d = ((mpc_cfg.e_minus, mpc_cfg.e_plus) if mpc_cfg.use_delta_bounds
-                      else (-np.inf, np.inf))
+        lo_d, hi_d = (
+            (mpc_cfg.e_minus, mpc_cfg.e_plus) if mpc_cfg.use_delta_bounds else (-np.inf, np.inf)
+        )
         nr = self.qp.n_rows
         self._lo = np.full(nr, -np.inf)
         self._hi = np.full(nr, np.inf)
@@ -112,15 +120,28 @@ class AxisMpc:
         U = g.K_x @ x0 + g.K_r @ r + g.k_L
         return U, g.S_x @ x0 + g.S_u @ U
 
-    def _solution(self, x0: Array, U: Array, Xs: Array, status: str, iterations: int,
-                  t0: float, violation: float = 0.0) -> AxisSolution:
+    def _solution(
+        self,
+        x0: Array,
+        U: Array,
+        Xs: Array,
+        status: str,
+        iterations: int,
+        t0: float,
+        violation: float = 0.0,
+    ) -> AxisSolution:
         X = np.empty((self.N + 1, 6))
         X[0] = x0
         X[1:] = Xs.reshape(self.N, 6)
         return AxisSolution(
-            X=X, u=U.reshape(self.N, 2), zmp=self.model.zmp(X[1:]),
-            delta_xc=self.model.delta_xc(X[1:]), status=status, iterations=iterations,
-            solve_time_s=time.perf_counter() - t0, violation=violation,
+            X=X,
+            u=U.reshape(self.N, 2),
+            zmp=self.model.zmp(X[1:]),
+            delta_xc=self.model.delta_xc(X[1:]),
+            status=status,
+            iterations=iterations,
+            solve_time_s=time.perf_counter() - t0,
+            violation=violation,
         )
 
     def _rows(self, Xs: Array, zmp_bounds: tuple[Array, Array] | None) -> Array:
@@ -141,7 +162,9 @@ class AxisMpc:
         return d
 
     def solve(
-        self, x0: npt.ArrayLike, zmp_ref: npt.ArrayLike,
+        self,
+        x0: npt.ArrayLike,
+        zmp_ref: npt.ArrayLike,
         zmp_bounds: tuple[Array, Array] | None = None,
     ) -> AxisSolution:
         """Optimal horizon from x0 (6,) for the ZMP reference (N×2, m, this axis).
@@ -170,8 +193,13 @@ class AxisMpc:
         sol = self.qp.solve(x0, zmp_ref, zmp_bounds)
         self._warm = None
         return AxisSolution(
-            X=sol.X, u=sol.u, zmp=sol.zmp, delta_xc=sol.delta_xc, status=sol.status,
-            iterations=sol.iterations, solve_time_s=time.perf_counter() - t0,
+            X=sol.X,
+            u=sol.u,
+            zmp=sol.zmp,
+            delta_xc=sol.delta_xc,
+            status=sol.status,
+            iterations=sol.iterations,
+            solve_time_s=time.perf_counter() - t0,
             violation=sol.violation,
         )
 
@@ -182,8 +210,15 @@ class AxisMpc:
         dual = None
         if self._warm is not None:
             y0, modes0 = self._warm
-            dual = solve_dual(self.rows, d, lo, hi, self.qp.cfg.bound_slack_weight, shifted(y0, self.N),
-                              shifted(modes0, self.N))
+            dual = solve_dual(
+                self.rows,
+                d,
+                lo,
+                hi,
+                self.qp.cfg.bound_slack_weight,
+                shifted(y0, self.N),
+                shifted(modes0, self.N),
+            )
         if dual is None:
             dual = solve_dual(self.rows, d, lo, hi, self.qp.cfg.bound_slack_weight)
         self._warm = None if dual is None else (dual.y, dual.modes)

@@ -61,9 +61,15 @@ class ComCommand:
     safe_stop: bool = False
 
     def to_message(self, header: msg.Header) -> msg.ComCmd:
-        return msg.ComCmd(header=header, robot=self.robot, com=self.com.tolist(),
-                          com_vel=self.com_vel.tolist(), com_acc=self.com_acc.tolist(),
-                          yaw=self.yaw, safe_stop=self.safe_stop)
+        return msg.ComCmd(
+            header=header,
+            robot=self.robot,
+            com=self.com.tolist(),
+            com_vel=self.com_vel.tolist(),
+            com_acc=self.com_acc.tolist(),
+            yaw=self.yaw,
+            safe_stop=self.safe_stop,
+        )
 
 
 @dataclass(frozen=True)
@@ -90,10 +96,17 @@ class PlanData:
     sagittal: AxisSolution | None = None
 
     def to_message(self, header: msg.Header) -> msg.MpcPlan:
-        return msg.MpcPlan(header=header, com_pred=self.com_pred.tolist(),
-                           zmp_pred=self.zmp_pred.tolist(), zmp_ref=self.zmp_ref.tolist(),
-                           delta_xc=float(self.delta_xc), solve_time_s=self.solve_time_s,
-                           status=self.status, mass=self.mass, safe_stop=self.safe_stop)
+        return msg.MpcPlan(
+            header=header,
+            com_pred=self.com_pred.tolist(),
+            zmp_pred=self.zmp_pred.tolist(),
+            zmp_ref=self.zmp_ref.tolist(),
+            delta_xc=float(self.delta_xc),
+            solve_time_s=self.solve_time_s,
+            status=self.status,
+            mass=self.mass,
+            safe_stop=self.safe_stop,
+        )
 
 
 @dataclass(frozen=True)
@@ -117,8 +130,12 @@ class CentralMpc:
     """Both axes of the central MPC, with state prediction, reference offset and mass update."""
 
     def __init__(
-        self, model_cfg: ModelConfig, mpc_cfg: MpcConfig, gait_cfg: GaitConfig | None = None,
-        *, always_qp: bool = False,
+        self,
+        model_cfg: ModelConfig,
+        mpc_cfg: MpcConfig,
+        gait_cfg: GaitConfig | None = None,
+        *,
+        always_qp: bool = False,
     ) -> None:
         self.model_cfg = model_cfg
         self.cfg = mpc_cfg
@@ -219,8 +236,8 @@ class CentralMpc:
             for i, s in enumerate(steps):
                 for j in range(self.N):
                     lo[j, i], hi[j, i] = support_interval_at(
-                        s, t + (j + 1) * self.T, theta, self.gait.foot_length,
-                        self.gait.foot_width)
+                        s, t + (j + 1) * self.T, theta, self.gait.foot_length, self.gait.foot_width
+                    )
             b_sag = (lo[:, :, 0], hi[:, :, 0])
             b_lat = (lo[:, :, 1], hi[:, :, 1])
 
@@ -228,21 +245,25 @@ class CentralMpc:
             sag = self.sagittal.solve(x_sag, ref_sag, b_sag)
             lat = self.lateral.solve(x_lat, ref_lat, b_lat)
         except MpcSolveError as exc:
-            return self._hold_output(theta, exc.status, time.perf_counter() - t_start,
-                                     x_sag, ref_sag)
+            return self._hold_output(
+                theta, exc.status, time.perf_counter() - t_start, x_sag, ref_sag
+            )
 
         # next tick's state, back to world
-        nxt_axis = np.array([[sag.X[1, 3 * i + k], lat.X[1, 3 * i + k]] for i in range(2)
-                             for k in range(3)]).reshape(2, 3, 2)  # robot, (p, v, a), axis
+        nxt_axis = np.array(
+            [[sag.X[1, 3 * i + k], lat.X[1, 3 * i + k]] for i in range(2) for k in range(3)]
+        ).reshape(2, 3, 2)  # robot, (p, v, a), axis
         commands = []
         yaws = _yaws(theta)
         for i in range(2):
             pos, vel, acc = (from_axis_frame(nxt_axis[i, k], theta) for k in range(3))
             states[i].pos, states[i].vel, states[i].acc = pos, vel, acc
-            commands.append(ComCommand(robot=i + 1, com=pos, com_vel=vel, com_acc=acc,
-                                       yaw=yaws[i]))
-        status = "solved" if sag.status == lat.status == "solved" else (
-            "solved_unconstrained" if sag.status == lat.status else "solved_mixed")
+            commands.append(ComCommand(robot=i + 1, com=pos, com_vel=vel, com_acc=acc, yaw=yaws[i]))
+        status = (
+            "solved"
+            if sag.status == lat.status == "solved"
+            else ("solved_unconstrained" if sag.status == lat.status else "solved_mixed")
+        )
         plan = PlanData(
             com_pred=sag.X[1:, [0, 3]].T.copy(),
             zmp_pred=sag.zmp.T.copy(),
@@ -262,14 +283,23 @@ class CentralMpc:
     ) -> ControlOutput:
         cmds = self.hold(theta)
         com = np.tile(x_sag[[0, 3]][:, None], (1, self.N))
-        plan = PlanData(com_pred=com, zmp_pred=com.copy(), zmp_ref=ref_sag.T.copy(),
-                        delta_xc=float(self.sagittal.model.delta_xc(x_sag)),
-                        solve_time_s=elapsed, status=status, mass=self.sagittal.m0,
-                        theta=theta, safe_stop=True)
+        plan = PlanData(
+            com_pred=com,
+            zmp_pred=com.copy(),
+            zmp_ref=ref_sag.T.copy(),
+            delta_xc=float(self.sagittal.model.delta_xc(x_sag)),
+            solve_time_s=elapsed,
+            status=status,
+            mass=self.sagittal.m0,
+            theta=theta,
+            safe_stop=True,
+        )
         return ControlOutput(commands=cmds, plan=plan)
 
     def hold(
-        self, theta: float | None = None, com1: npt.ArrayLike | None = None,
+        self,
+        theta: float | None = None,
+        com1: npt.ArrayLike | None = None,
         com2: npt.ArrayLike | None = None,
     ) -> tuple[ComCommand, ComCommand]:
         """Safe stop: hold each CoM where it is (predicted, else the given one), zero vel/acc."""
@@ -291,7 +321,13 @@ class CentralMpc:
         yaws = _yaws(theta)
         z = np.zeros(2)
         return tuple(  # type: ignore[return-value]
-            ComCommand(robot=i + 1, com=pos[i], com_vel=z.copy(), com_acc=z.copy(),
-                       yaw=yaws[i], safe_stop=True)
+            ComCommand(
+                robot=i + 1,
+                com=pos[i],
+                com_vel=z.copy(),
+                com_acc=z.copy(),
+                yaw=yaws[i],
+                safe_stop=True,
+            )
             for i in range(2)
         )

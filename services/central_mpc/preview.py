@@ -73,8 +73,10 @@ class PreviewGains:
 
     def rollout(self, x0: npt.ArrayLike, u: npt.ArrayLike) -> Array:
         """States X(k+1)…X(k+N), N×6, for jerks u (N×2)."""
-        return (self.S_x @ np.asarray(x0, dtype=float)
-                + self.S_u @ np.asarray(u, dtype=float).reshape(-1)).reshape(-1, 6)
+        return (
+            self.S_x @ np.asarray(x0, dtype=float)
+            + self.S_u @ np.asarray(u, dtype=float).reshape(-1)
+        ).reshape(-1, 6)
 
     def solve(self, x0: npt.ArrayLike, zmp_ref: npt.ArrayLike, offset: npt.ArrayLike) -> Array:
         """Optimal jerks U* (N×2), m/s³, for state x0 (6,) and reference (N×2), m."""

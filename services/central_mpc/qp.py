@@ -105,8 +105,12 @@ class AxisQp:
     """The sparse horizon QP of one axis, set up once and updated each tick."""
 
     def __init__(
-        self, model: AxisModel, cfg: MpcConfig, N: int | None = None,
-        *, zmp_constraints: bool | None = None,
+        self,
+        model: AxisModel,
+        cfg: MpcConfig,
+        N: int | None = None,
+        *,
+        zmp_constraints: bool | None = None,
     ) -> None:
         self.cfg = cfg
         self.N = horizon_steps(cfg, model.T) if N is None else N
@@ -202,7 +206,9 @@ class AxisQp:
     # -- per tick --------------------------------------------------------------------------
 
     def qp_data(
-        self, x0: npt.ArrayLike, zmp_ref: npt.ArrayLike,
+        self,
+        x0: npt.ArrayLike,
+        zmp_ref: npt.ArrayLike,
         zmp_bounds: tuple[npt.ArrayLike, npt.ArrayLike] | None = None,
     ) -> QpData:
         """The QP for state x0 (6,), ZMP reference (N×2, m) and optional ZMP bounds (N×2 each)."""
@@ -238,7 +244,9 @@ class AxisQp:
         return QpData(self._P, cz, self._A, b, self._G, hl, hu)
 
     def solve(
-        self, x0: npt.ArrayLike, zmp_ref: npt.ArrayLike,
+        self,
+        x0: npt.ArrayLike,
+        zmp_ref: npt.ArrayLike,
         zmp_bounds: tuple[npt.ArrayLike, npt.ArrayLike] | None = None,
     ) -> AxisSolution:
         """Solve the horizon from x0; raises :class:`MpcSolveError` unless PIQP solved it."""
@@ -255,17 +263,27 @@ class AxisQp:
         if status != piqp.PIQP_SOLVED:
             raise MpcSolveError(status.name, f"{s.result.info.iter} iterations")
         self.last_z = np.array(s.result.x)
-        return self.unpack(self.last_z, x0, status="solved", iterations=int(s.result.info.iter),
-                           solve_time_s=elapsed)
+        return self.unpack(
+            self.last_z,
+            x0,
+            status="solved",
+            iterations=int(s.result.info.iter),
+            solve_time_s=elapsed,
+        )
 
     def unpack(
-        self, z: npt.ArrayLike, x0: npt.ArrayLike, *, status: str = "solved",
-        iterations: int = 0, solve_time_s: float = 0.0,
+        self,
+        z: npt.ArrayLike,
+        x0: npt.ArrayLike,
+        *,
+        status: str = "solved",
+        iterations: int = 0,
+        solve_time_s: float = 0.0,
     ) -> AxisSolution:
         """Turn a solution vector z of this QP (slacks optional) into an :class:`AxisSolution`."""
         z = np.asarray(z, dtype=float)
         Z = z[: self.n_stage].reshape(self.N, NZ)
-        slack = z[self.n_stage:]
+        slack = z[self.n_stage :]
         X = np.vstack([np.asarray(x0, dtype=float), Z[:, NU:]])
         return AxisSolution(
             X=X,

@@ -72,16 +72,19 @@ def run(fig: str, printed_eq14: bool = False) -> tuple[dict[str, Any], Any]:
             r10 = simulate(mc, _mpc(Q_d=0.0), spec, longer, DURATION_S, printed_eq14=printed_eq14)
             out["torso_displacement_fig10_m"] = float(np.abs(r10.delta_xc).max())
             out["torso_displacement_reduction_m"] = (
-                out["torso_displacement_fig10_m"] - out["torso_displacement_m"])
+                out["torso_displacement_fig10_m"] - out["torso_displacement_m"]
+            )
             extra = np.abs(r.zmp - r.zmp_ref).max(axis=0) - np.abs(r10.zmp - r10.zmp_ref).max(
-                axis=0)
+                axis=0
+            )
             out["added_zmp_tracking_error_m"] = [float(e) for e in extra]
         return out, (r, None)
     if fig in ("fig13", "fig14"):
         offset = fig == "fig14"
         cfg = _mpc(reference_offset=offset)
-        r = simulate(mc, cfg, spec, spec, DURATION_S, slip=(SLIP_T_S, SLIP_M),
-                     printed_eq14=printed_eq14)
+        r = simulate(
+            mc, cfg, spec, spec, DURATION_S, slip=(SLIP_T_S, SLIP_M), printed_eq14=printed_eq14
+        )
         base = simulate(mc, cfg, spec, spec, DURATION_S, printed_eq14=printed_eq14)
         after = r.t >= SLIP_T_S
         # undesirable motion: CoM deviation from the slip-free run (robot 2 shifted by the slip)
@@ -149,12 +152,18 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("figure", choices=FIGURES)
     p.add_argument("--json", action="store_true", help="print the numbers as JSON only")
     p.add_argument("--plot", metavar="OUT.png", help="draw the figure into this file")
-    p.add_argument("--printed-eq14", action="store_true",
-                   help="comparison variant: eq. 14 as printed (M for M̂), not the derived model")
+    p.add_argument(
+        "--printed-eq14",
+        action="store_true",
+        help="comparison variant: eq. 14 as printed (M for M̂), not the derived model",
+    )
     a = p.parse_args(argv)
     numbers, data = run(a.figure, printed_eq14=a.printed_eq14)
-    numbers = {"figure": a.figure, "model": "printed_eq14" if a.printed_eq14 else "derived",
-               **numbers}
+    numbers = {
+        "figure": a.figure,
+        "model": "printed_eq14" if a.printed_eq14 else "derived",
+        **numbers,
+    }
     if a.plot:
         plot(a.figure, data, a.plot)
     if a.json:

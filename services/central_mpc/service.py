@@ -132,7 +132,8 @@ class MpcService:
                     self._states.clear()
                     self.mpc = self._controller(self.svc.scenario)
                 self._cond.wait_for(
-                    lambda: self._ready(tick, clock.sensing) or not self.svc.running, timeout
+                    lambda t=tick, c=clock: self._ready(t, c.sensing) or not self.svc.running,
+                    timeout,
                 )
                 states = dict(self._states)
                 footsteps = {i: list(v) for i, v in self._footsteps.items()}
@@ -180,7 +181,9 @@ class MpcService:
         reason = reason or "stop command"
         self._safe_stop(stamp, tick, states, reason)
 
-    def _unsafe(self, tick: int, states: dict[int, m.RobotState], alive: dict[int, bool]) -> str | None:
+    def _unsafe(
+        self, tick: int, states: dict[int, m.RobotState], alive: dict[int, bool]
+    ) -> str | None:
         for i in (1, 2):
             if not alive[i]:
                 return f"robot_agent.{i} liveliness lost"
@@ -237,7 +240,9 @@ class MpcService:
 
 def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.ArgumentParser:
     parser = parser or argparse.ArgumentParser(prog="tandem mpc", description=__doc__)
-    parser.add_argument("--scenario", type=Path, help="scenario file (default: scenarios/default.toml)")
+    parser.add_argument(
+        "--scenario", type=Path, help="scenario file (default: scenarios/default.toml)"
+    )
     return parser
 
 

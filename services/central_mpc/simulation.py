@@ -59,8 +59,14 @@ def pace_footsteps(x0: float, spec: WalkSpec, t_end: float) -> list[Footstep]:
     lifts[-2] = t_end + 10.0  # both final feet stay
     half = 0.5 * spec.foot_separation
     return [
-        Footstep(x=xs[j], y=half if j % 2 else -half, yaw=0.0,
-                 side="left" if j % 2 else "right", t_start=lands[j], t_end=lifts[j])
+        Footstep(
+            x=xs[j],
+            y=half if j % 2 else -half,
+            yaw=0.0,
+            side="left" if j % 2 else "right",
+            t_start=lands[j],
+            t_end=lifts[j],
+        )
         for j in range(n)
     ]
 
@@ -69,7 +75,8 @@ def shifted(steps: Sequence[Footstep], dx: float, after: float) -> list[Footstep
     """Steps starting after ``after`` moved by dx along x (re-planned after a slip)."""
     return [
         Footstep(x=s.x + dx, y=s.y, yaw=s.yaw, side=s.side, t_start=s.t_start, t_end=s.t_end)
-        if s.t_start > after else s
+        if s.t_start > after
+        else s
         for s in steps
     ]
 
@@ -108,8 +115,7 @@ def simulate(
     and feet at time t (section 8.1.2): its re-planned steps (those starting after the
     preview window) are shifted; with ``mpc_cfg.reference_offset`` the already-planned
     ones are shifted at once too (Fig. 14)."""
-    mpc = AxisMpc(model_cfg, mpc_cfg, "sagittal", always_qp=always_qp,
-                  printed_eq14=printed_eq14)
+    mpc = AxisMpc(model_cfg, mpc_cfg, "sagittal", always_qp=always_qp, printed_eq14=printed_eq14)
     m, T, N = mpc.model, model_cfg.T, mpc.N
     # start at rest with the ZMP on the feet: x_ci = foot_i − load offset (eq. 10 terms)
     X = np.array([0.0, 0, 0, model_cfg.L, 0, 0])
@@ -134,13 +140,22 @@ def simulate(
         out_t.append(t)
         com.append(X[[0, 3]].copy())
         zmp.append(m.zmp(X))
-        ref0.append(np.array([zmp_reference_at(steps[0], t)[0],
-                              zmp_reference_at(offset2.apply(steps[1]), t)[0]]))
+        ref0.append(
+            np.array(
+                [zmp_reference_at(steps[0], t)[0], zmp_reference_at(offset2.apply(steps[1]), t)[0]]
+            )
+        )
         dxc.append(float(m.delta_xc(X)))
         st.append(sol.status)
         times.append(sol.solve_time_s)
         X = sol.X[1].copy()
         predicted = X.copy()
-    return SimResult(t=np.array(out_t), com=np.array(com), zmp=np.array(zmp),
-                     zmp_ref=np.array(ref0), delta_xc=np.array(dxc), statuses=tuple(st),
-                     solve_times=np.array(times))
+    return SimResult(
+        t=np.array(out_t),
+        com=np.array(com),
+        zmp=np.array(zmp),
+        zmp_ref=np.array(ref0),
+        delta_xc=np.array(dxc),
+        statuses=tuple(st),
+        solve_times=np.array(times),
+    )

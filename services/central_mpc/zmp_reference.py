@@ -129,6 +129,14 @@ class ReferenceOffset:
         out = []
         for st in steps:
             d = self.shift_for(st)
-            out.append(Footstep(x=st.x + float(d[0]), y=st.y + float(d[1]), yaw=st.yaw,
-                                side=st.side, t_start=st.t_start, t_end=st.t_end))
+            out.append(
+                Footstep(
+                    x=st.x + float(d[0]),
+                    y=st.y + float(d[1]),
+                    yaw=st.yaw,
+                    side=st.side,
+                    t_start=st.t_start,
+                    t_end=st.t_end,
+                )
+            )
         return out

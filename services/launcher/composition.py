@@ -77,8 +77,14 @@ class Composition:
         if len(outs) == 2:
             s1, s2 = outs[1].state, outs[2].state
             out = self.mpc.step(
-                s1.com, s2.com, outs[1].footsteps.steps, outs[2].footsteps.steps,
-                s1.mass_share + s2.mass_share, truth.header.stamp, s1.com_vel, s2.com_vel,
+                s1.com,
+                s2.com,
+                outs[1].footsteps.steps,
+                outs[2].footsteps.steps,
+                s1.mass_share + s2.mass_share,
+                truth.header.stamp,
+                s1.com_vel,
+                s2.com_vel,
             )
             header = m.Header(stamp=truth.header.stamp, tick=truth.header.tick, sender="mpc", seq=0)
             com = {c.robot: c.to_message(header) for c in out.commands}

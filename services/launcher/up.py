@@ -40,8 +40,14 @@ from common.pair import wrap_angle
 from services.recorder.analysis import analyse
 
 COLOURS = {
-    "router": "37", "recorder": "35", "planner": "36", "central_mpc": "33",
-    "robot_agent.1": "34", "robot_agent.2": "32", "simulator": "31", "launcher": "1",
+    "router": "37",
+    "recorder": "35",
+    "planner": "36",
+    "central_mpc": "33",
+    "robot_agent.1": "34",
+    "robot_agent.2": "32",
+    "simulator": "31",
+    "launcher": "1",
 }
 WIDTH = max(len(name) for name in COLOURS)
 
@@ -100,8 +106,13 @@ class Deployment:
             Child("robot_agent.2", [*py, "services.robot_agent", "--robot", "2", *scen]),
             Child(
                 "simulator",
-                [*py, "services.simulator", *scen, *sim_mode,
-                 *(["--wait-for-plan"] if self.goal and not args.realtime else [])],
+                [
+                    *py,
+                    "services.simulator",
+                    *scen,
+                    *sim_mode,
+                    *(["--wait-for-plan"] if self.goal and not args.realtime else []),
+                ],
             ),
         ]
         self.mcap: Path | None = None
@@ -116,7 +127,9 @@ class Deployment:
             try:
                 x, y, yaw = (float(v) for v in self.args.goal.split(","))
             except ValueError:
-                raise SystemExit(f"tandem up: --goal wants X,Y,YAW, got {self.args.goal!r}") from None
+                raise SystemExit(
+                    f"tandem up: --goal wants X,Y,YAW, got {self.args.goal!r}"
+                ) from None
             return (x, y, yaw)
         g = self.scenario.world.goal
         return (g.x, g.y, g.yaw) if g else None
@@ -125,8 +138,13 @@ class Deployment:
 
     def start(self, child: Child) -> None:
         child.popen = subprocess.Popen(
-            child.argv, env=self.env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-            text=True, bufsize=1, start_new_session=True,  # Ctrl-C reaches us, not them
+            child.argv,
+            env=self.env,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            bufsize=1,
+            start_new_session=True,  # Ctrl-C reaches us, not them
         )
         threading.Thread(target=self._pump, args=(child,), daemon=True).start()
 
@@ -179,7 +197,9 @@ class Deployment:
         try:
             child.popen.wait(timeout)
         except subprocess.TimeoutExpired:
-            self.console.line("launcher", f"{child.name} did not stop in {timeout:.0f} s: killing it")
+            self.console.line(
+                "launcher", f"{child.name} did not stop in {timeout:.0f} s: killing it"
+            )
             child.popen.kill()
             child.popen.wait()
 
@@ -190,7 +210,9 @@ class Deployment:
         self.start(self.children[0])
         self._wait_port(15.0)
         say(f"router up at {self.endpoint}, key root {self.root!r}")
-        with bus_factory(BusConfig(connect=(self.endpoint,), root=self.root), sender="launcher") as bus:
+        with bus_factory(
+            BusConfig(connect=(self.endpoint,), root=self.root), sender="launcher"
+        ) as bus:
             self._watch(bus)
             for child in self.children[1:]:
                 self.start(child)
@@ -218,12 +240,19 @@ class Deployment:
     def _watch(self, bus: Bus) -> None:
         """Keep the latest truth and states for the progress line and --exit-on-goal."""
         keys = bus.keys
-        bus.subscribe(keys.truth, m.Truth, lambda _k, t: self._progress.__setitem__("truth", t),
-                      lambda *a: None)
+        bus.subscribe(
+            keys.truth,
+            m.Truth,
+            lambda _k, t: self._progress.__setitem__("truth", t),
+            lambda *a: None,
+        )
         for i in (1, 2):
-            bus.subscribe(keys.state(i), m.RobotState,
-                          lambda _k, s: self._progress.__setitem__(f"state{s.robot}", s),
-                          lambda *a: None)
+            bus.subscribe(
+                keys.state(i),
+                m.RobotState,
+                lambda _k, s: self._progress.__setitem__(f"state{s.robot}", s),
+                lambda *a: None,
+            )
 
     def _goal_error(self) -> tuple[float, float] | None:
         truth = self._progress.get("truth")
@@ -274,7 +303,8 @@ class Deployment:
         fsm = "/".join(str(s.fsm_state) if isinstance(s, m.RobotState) else "-" for s in states)
         dist = "" if error is None else f"  to goal {error[0]:.2f} m {math.degrees(error[1]):.0f}°"
         self.console.line(
-            "launcher", f"sim {truth.header.stamp:7.2f} s  tick {truth.header.tick}{dist}  FSM {fsm}"
+            "launcher",
+            f"sim {truth.header.stamp:7.2f} s  tick {truth.header.tick}{dist}  FSM {fsm}",
         )
 
 
@@ -286,14 +316,20 @@ class ChildDied(RuntimeError):
 
 
 def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.ArgumentParser:
-    parser = parser or argparse.ArgumentParser(prog="tandem up", description=__doc__,
-                                               formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = parser or argparse.ArgumentParser(
+        prog="tandem up", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--scenario", type=Path, default=cfg.DEFAULT_SCENARIO)
     mode = parser.add_mutually_exclusive_group()
     mode.add_argument("--lockstep", action="store_true", help="deterministic lockstep (default)")
     mode.add_argument("--realtime", action="store_true", help="pace on the wall clock")
-    parser.add_argument("--rerun", nargs="+", default=["none"], metavar="MODE",
-                        help="spawn | serve | save FILE | connect URL | none (default none)")
+    parser.add_argument(
+        "--rerun",
+        nargs="+",
+        default=["none"],
+        metavar="MODE",
+        help="spawn | serve | save FILE | connect URL | none (default none)",
+    )
     parser.add_argument("--goal", help="X,Y,YAW (m, m, rad); default: the scenario's goal")
     parser.add_argument("--no-goal", action="store_true", help="send no goal: wait for one")
     parser.add_argument("--exit-on-goal", action="store_true", help="stop once the goal is reached")
@@ -303,7 +339,9 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
     parser.add_argument("--endpoint", help="router endpoint (overrides --port)")
     parser.add_argument("--root", help="key root (default tandem)")
     parser.add_argument("--start-timeout", type=float, default=60.0)
-    parser.add_argument("--progress-every", type=float, default=2.0, help="wall s between progress lines")
+    parser.add_argument(
+        "--progress-every", type=float, default=2.0, help="wall s between progress lines"
+    )
     parser.add_argument("--quiet", action="store_true", help="only warnings and errors of services")
     return parser
 
@@ -328,9 +366,12 @@ def run(args: argparse.Namespace) -> int:
         say(f"start-up failed: {exc}")
     finally:
         deployment.stop_all()
-    say("exit status: " + ", ".join(
-        f"{c.name}={c.popen.returncode}" for c in deployment.children if c.popen is not None
-    ))
+    say(
+        "exit status: "
+        + ", ".join(
+            f"{c.name}={c.popen.returncode}" for c in deployment.children if c.popen is not None
+        )
+    )
     if deployment.mcap is not None and deployment.mcap.exists():
         report = analyse(deployment.mcap)
         say("summary:")

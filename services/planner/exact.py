@@ -74,8 +74,10 @@ def rect_clearance(rect: Rect, world: WorldConfig) -> float:
     """
     poly = rect_corners(rect)
     best = min(
-        float(poly[:, 0].min()), float(world.size_x - poly[:, 0].max()),
-        float(poly[:, 1].min()), float(world.size_y - poly[:, 1].max()),
+        float(poly[:, 0].min()),
+        float(world.size_x - poly[:, 0].max()),
+        float(poly[:, 1].min()),
+        float(world.size_y - poly[:, 1].max()),
     )
     for obs in world.obstacles:
         if isinstance(obs, Cylinder):

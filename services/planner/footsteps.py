@@ -58,11 +58,15 @@ def _densify(poses: Sequence[Pose], step: float = 0.002, yaw_step: float = 0.002
     out: list[Pose] = [tuple(map(float, poses[0]))]  # type: ignore[list-item]
     for a, b in itertools.pairwise(poses):
         dth = wrap_angle(b[2] - a[2])
-        n = max(1, math.ceil(math.hypot(b[0] - a[0], b[1] - a[1]) / step),
-                math.ceil(abs(dth) / yaw_step))
+        n = max(
+            1,
+            math.ceil(math.hypot(b[0] - a[0], b[1] - a[1]) / step),
+            math.ceil(abs(dth) / yaw_step),
+        )
         for k in range(1, n + 1):
-            out.append((a[0] + (b[0] - a[0]) * k / n, a[1] + (b[1] - a[1]) * k / n,
-                        out[-1][2] + dth / n))
+            out.append(
+                (a[0] + (b[0] - a[0]) * k / n, a[1] + (b[1] - a[1]) * k / n, out[-1][2] + dth / n)
+            )
     return out
 
 
@@ -76,9 +80,7 @@ def _torso_paths(centres: np.ndarray, L: float) -> dict[int, np.ndarray]:
     return out
 
 
-def sample_stances(
-    poses: Sequence[Pose], scenario: Scenario
-) -> tuple[list[int], np.ndarray]:
+def sample_stances(poses: Sequence[Pose], scenario: Scenario) -> tuple[list[int], np.ndarray]:
     """Densified path (N, 3) and the indices into it where a step lands (0 … N-1)."""
     along, lateral, yaw = step_limits(scenario)
     dense = np.array(_densify(poses))
@@ -105,8 +107,11 @@ def sample_stances(
 def _foot(torso: np.ndarray, side: str, separation: float) -> Pose:
     sign = 1.0 if side == "left" else -1.0
     x, y, th = torso
-    return (float(x - sign * 0.5 * separation * math.sin(th)),
-            float(y + sign * 0.5 * separation * math.cos(th)), wrap_angle(float(th)))
+    return (
+        float(x - sign * 0.5 * separation * math.sin(th)),
+        float(y + sign * 0.5 * separation * math.cos(th)),
+        wrap_angle(float(th)),
+    )
 
 
 def plan_footsteps(
@@ -138,8 +143,9 @@ def plan_footsteps(
         def add(
             pose: Pose, side: str, t_start: float, t_end: float, steps: list[Footstep] = steps
         ) -> None:
-            steps.append(Footstep(x=pose[0], y=pose[1], yaw=pose[2], side=side,
-                                  t_start=t_start, t_end=t_end))
+            steps.append(
+                Footstep(x=pose[0], y=pose[1], yaw=pose[2], side=side, t_start=t_start, t_end=t_end)
+            )
 
         if n == 0:
             add(_foot(path[0], first, g.foot_separation), first, 0.0, t_stop)
@@ -177,6 +183,8 @@ def planner_footsteps_message(
     """Wrap both robots' footsteps as the ``tandem/planner/footsteps`` message."""
     return PlannerFootsteps(
         header=header,
-        robots=[Footsteps(header=header, robot=1, steps=steps1),
-                Footsteps(header=header, robot=2, steps=steps2)],
+        robots=[
+            Footsteps(header=header, robot=1, steps=steps1),
+            Footsteps(header=header, robot=2, steps=steps2),
+        ],
     )

@@ -98,9 +98,7 @@ class Lattice:
             for i, p in enumerate(self.primitives):
                 if p.start_heading != h:
                     continue
-                new = np.array(
-                    sorted(set(flat(swept[i]).tolist()) - start_set), dtype=np.int64
-                )
+                new = np.array(sorted(set(flat(swept[i]).tolist()) - start_set), dtype=np.int64)
                 if new.size == 0:
                     # reduceat needs a non-empty segment; a start cell is free anyway.
                     new = self.start_offsets[h][:1]
@@ -113,7 +111,11 @@ class Lattice:
             starts = np.concatenate([[0], np.cumsum(lengths)[:-1]]).astype(np.int64)
             tables.append(
                 _HeadingTable(
-                    np.concatenate(offs), starts, tuple(dcell), tuple(end_h), tuple(cost),
+                    np.concatenate(offs),
+                    starts,
+                    tuple(dcell),
+                    tuple(end_h),
+                    tuple(cost),
                     tuple(index),
                 )
             )
@@ -126,7 +128,11 @@ class Lattice:
         pc, gait = scenario.planner, scenario.gait
         wm = world_map if world_map is not None else WorldMap.from_scenario(scenario)
         return cls(
-            wm, system_footprint(scenario), primitives, gait.walking_speed, pc.sidestep_speed,
+            wm,
+            system_footprint(scenario),
+            primitives,
+            gait.walking_speed,
+            pc.sidestep_speed,
             pc.turn_rate,
         )
 

@@ -128,9 +128,7 @@ def generate_primitives(
             else:
                 a, b = 0, 0
             end = (a * resolution, b * resolution, th + dh * dtheta)
-            prims.append(
-                Primitive(h, kind, a, b, dh, _sample(th, end, resolution, max_radius))
-            )
+            prims.append(Primitive(h, kind, a, b, dh, _sample(th, end, resolution, max_radius)))
 
         for length in (long_step, short_step):
             add("forward", th, length, 0)
@@ -224,8 +222,9 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     ps = generate_primitives(args.resolution, args.headings)
     write_primitives(ps, args.out)
-    print(f"{len(ps.primitives)} primitives, {ps.headings} headings, {ps.resolution} m "
-          f"-> {args.out}")
+    print(
+        f"{len(ps.primitives)} primitives, {ps.headings} headings, {ps.resolution} m -> {args.out}"
+    )
     return 0
 
 

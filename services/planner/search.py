@@ -100,11 +100,17 @@ class Planner:
     def _interpolate(self, a: Pose, b: Pose, step: float, yaw_step: float = 0.05) -> list[Pose]:
         """Poses from a to b (both included) every ≤ step m and ≤ yaw_step rad."""
         dth = wrap_angle(b[2] - a[2])
-        n = max(1, math.ceil(math.hypot(b[0] - a[0], b[1] - a[1]) / step),
-                math.ceil(abs(dth) / yaw_step))
+        n = max(
+            1,
+            math.ceil(math.hypot(b[0] - a[0], b[1] - a[1]) / step),
+            math.ceil(abs(dth) / yaw_step),
+        )
         return [
-            (a[0] + (b[0] - a[0]) * k / n, a[1] + (b[1] - a[1]) * k / n,
-             wrap_angle(a[2] + dth * k / n))
+            (
+                a[0] + (b[0] - a[0]) * k / n,
+                a[1] + (b[1] - a[1]) * k / n,
+                wrap_angle(a[2] + dth * k / n),
+            )
             for k in range(n + 1)
         ]
 

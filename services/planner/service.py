@@ -137,7 +137,9 @@ class PlannerService:
 
 def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.ArgumentParser:
     parser = parser or argparse.ArgumentParser(prog="tandem planner", description=__doc__)
-    parser.add_argument("--scenario", type=Path, help="scenario file (default: scenarios/default.toml)")
+    parser.add_argument(
+        "--scenario", type=Path, help="scenario file (default: scenarios/default.toml)"
+    )
     return parser
 
 

@@ -7,6 +7,7 @@ report as the live one.
 
 from __future__ import annotations
 
+import contextlib
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -46,7 +47,9 @@ class RunReport:
     """Loss count written by the recorder at a clean close (None: killed recorder)."""
     truncated: bool = False
     truth: list[m.Truth] = field(default_factory=list, repr=False)
-    states: dict[int, list[m.RobotState]] = field(default_factory=lambda: {1: [], 2: []}, repr=False)
+    states: dict[int, list[m.RobotState]] = field(
+        default_factory=lambda: {1: [], 2: []}, repr=False
+    )
     plans: list[m.MpcPlan] = field(default_factory=list, repr=False)
     errors: list[m.Error] = field(default_factory=list, repr=False)
 
@@ -55,8 +58,13 @@ class RunReport:
 
     def lines(self) -> list[str]:
         lo, hi = self.com_distance_range
-        goal = "no goal" if self.goal is None else (
-            f"goal error {self.goal_error_xy * 100:.1f} cm / {math.degrees(self.goal_error_yaw):.1f}°"
+        goal = (
+            "no goal"
+            if self.goal is None
+            else (
+                f"goal error {self.goal_error_xy * 100:.1f} cm / "
+                f"{math.degrees(self.goal_error_yaw):.1f}°"
+            )
         )
         return [
             f"sim time {self.sim_time:.1f} s over {self.ticks} ticks; {goal}",
@@ -71,7 +79,9 @@ class RunReport:
         ]
 
 
-_DECODERS = {kind: msgspec.json.Decoder(kind) for kind in (m.Truth, m.RobotState, m.MpcPlan, m.Error)}
+_DECODERS = {
+    kind: msgspec.json.Decoder(kind) for kind in (m.Truth, m.RobotState, m.MpcPlan, m.Error)
+}
 
 
 def analyse(path: Path, keys: Keys | None = None, keep: bool = False) -> RunReport:
@@ -94,7 +104,8 @@ def analyse(path: Path, keys: Keys | None = None, keep: bool = False) -> RunRepo
             c1, c2 = truth.robots[0].com, truth.robots[1].com
             d = math.hypot(c2[0] - c1[0], c2[1] - c1[1])
             report.com_distance_range = (
-                min(report.com_distance_range[0], d), max(report.com_distance_range[1], d)
+                min(report.com_distance_range[0], d),
+                max(report.com_distance_range[1], d),
             )
             report.true_mass = truth.carried_mass
             report.final_center = tuple(truth.table)  # type: ignore[assignment]
@@ -113,10 +124,8 @@ def analyse(path: Path, keys: Keys | None = None, keep: bool = False) -> RunRepo
             if keep:
                 report.plans.append(plan)
         elif kind is m.Goal:
-            try:
+            with contextlib.suppress(m.DecodeError):  # a malformed goal planned nothing
                 last_goal = m.decode(rec.payload, m.Goal)
-            except m.DecodeError:
-                pass
         elif kind is m.Error and keep:
             report.errors.append(_DECODERS[m.Error].decode(rec.payload))
     if len(last_state) == 2:
@@ -133,4 +142,3 @@ def analyse(path: Path, keys: Keys | None = None, keep: bool = False) -> RunRepo
     report.lost = int(loss["total_lost"]) if loss else None
     report.truncated = contents.truncated
     return report
-

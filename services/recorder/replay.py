@@ -38,12 +38,16 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
     out.add_argument("--grpc-port", type=int, default=DEFAULT_GRPC_PORT)
     out.add_argument("--web-port", type=int, default=DEFAULT_WEB_PORT)
     parser.add_argument(
-        "--recover", type=Path, metavar="OUT.mcap",
+        "--recover",
+        type=Path,
+        metavar="OUT.mcap",
         help="rewrite a killed recorder's file as a complete MCAP",
     )
     bus = parser.add_argument_group("to the bus")
     bus.add_argument("--to-bus", action="store_true", help="republish on Zenoh")
-    bus.add_argument("--rate", type=float, default=1.0, help="speed factor (0: as fast as possible)")
+    bus.add_argument(
+        "--rate", type=float, default=1.0, help="speed factor (0: as fast as possible)"
+    )
     bus.add_argument("--loop", action="store_true", help="start over at the end")
     bus.add_argument("--topics", help="only keys matching this regular expression")
     return parser
@@ -72,7 +76,9 @@ def to_rerun(path: Path, target: RerunTarget) -> int:
     for msg in messages:
         worker.log_now(msg.key, msg.payload)
     worker.close()
-    log.info("replayed to rerun", file=str(path), logged=worker.logged, truncated=contents.truncated)
+    log.info(
+        "replayed to rerun", file=str(path), logged=worker.logged, truncated=contents.truncated
+    )
     return worker.logged
 
 
@@ -139,8 +145,10 @@ def run(args: argparse.Namespace) -> int:
     if not did:
         messages, contents = read_run(args.run)
         keys = sorted({msg.key for msg in messages})
-        print(f"{args.run}: {len(messages)} messages on {len(keys)} keys"
-              f"{' (truncated: recorder was killed)' if contents.truncated else ''}")
+        print(
+            f"{args.run}: {len(messages)} messages on {len(keys)} keys"
+            f"{' (truncated: recorder was killed)' if contents.truncated else ''}"
+        )
         for key in keys:
             print(f"  {key}: {sum(1 for msg in messages if msg.key == key)}")
     return 0

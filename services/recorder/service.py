@@ -133,9 +133,7 @@ class Recorder:
         self._thread.join()
         self.writer.close()
         lost = self.writer.loss.total_lost
-        self.svc.log.info(
-            "run written", file=str(self.path), messages=self.writer.count, lost=lost
-        )
+        self.svc.log.info("run written", file=str(self.path), messages=self.writer.count, lost=lost)
         for name, count in sorted(self.writer.loss.lost.items()):
             if count:
                 self.svc.log.warning("messages lost", publisher=name, lost=count)

@@ -161,7 +161,10 @@ class RobotAgent:
         # 2. force (eqs. 26-28 + Kalman) and mass share (eq. 29).
         J_l, J_r = self.arm.hand_jacobians(q)
         forces = hand_force_least_squares(
-            motor_torques(q_err, self.kp), self.arm.gravity(q), J_l, J_r,
+            motor_torques(q_err, self.kp),
+            self.arm.gravity(q),
+            J_l,
+            J_r,
             self.scenario.estimator.force_regularization,
         )
         self.observer.update(forces)
@@ -180,7 +183,9 @@ class RobotAgent:
             # against L it alone put the FSM in state 4 (empty table) or 5 (2.23 kg) at rest.
             mass = self.mass.share + partner.mass_share
             self._rp = rp_error(
-                self.robot, table, other,  # type: ignore[arg-type]
+                self.robot,
+                table,
+                other,  # type: ignore[arg-type]
                 self.scenario.model.L + self._rest_delta(mass),
             )
             self.fsm.update(self._rp[0])

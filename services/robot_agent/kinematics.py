@@ -82,8 +82,10 @@ class ArmModel:
         """T_{r}^{hl}, T_{r}^{hr}: left and right hand poses in the torso frame."""
         self.forward(q)
         torso_inv = self.data.oMf[self.torso_frame].inverse()
-        return (torso_inv * self.data.oMf[self.hand_frames[0]],
-                torso_inv * self.data.oMf[self.hand_frames[1]])
+        return (
+            torso_inv * self.data.oMf[self.hand_frames[0]],
+            torso_inv * self.data.oMf[self.hand_frames[1]],
+        )
 
     def hand_jacobians(self, q: Vector) -> tuple[Vector, Vector]:
         """6×nq Jacobians of the hand sites (linear; angular), torso-aligned axes.

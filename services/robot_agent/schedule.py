@@ -237,9 +237,14 @@ class FootstepSchedule:
             step = self._steps[k]
             if step.t_end is not None and step.t_start is not None:
                 out.append(
-                    Footstep(x=float(step.xy[0]), y=float(step.xy[1]), yaw=step.nominal.yaw,
-                             side=step.nominal.side, t_start=float(step.t_start),
-                             t_end=float(step.t_end))
+                    Footstep(
+                        x=float(step.xy[0]),
+                        y=float(step.xy[1]),
+                        yaw=step.nominal.yaw,
+                        side=step.nominal.side,
+                        t_start=float(step.t_start),
+                        t_end=float(step.t_end),
+                    )
                 )
         upcoming = self._offset + self._pending
         for k in range(self._first_open, len(self._steps)):
@@ -259,7 +264,13 @@ class FootstepSchedule:
                 # Holding: support lasts at least until the next planning tick.
                 t_end = max(t_end, now_t + self.dt)
             out.append(
-                Footstep(x=float(xy[0]), y=float(xy[1]), yaw=n.yaw, side=n.side,
-                         t_start=float(t_start), t_end=float(t_end))
+                Footstep(
+                    x=float(xy[0]),
+                    y=float(xy[1]),
+                    yaw=n.yaw,
+                    side=n.side,
+                    t_start=float(t_start),
+                    t_end=float(t_end),
+                )
             )
         return out

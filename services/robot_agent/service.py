@@ -115,7 +115,7 @@ class AgentService:
                 if tick < self._last_done:  # the simulator was reset
                     self.svc.log.info("simulator reset", tick=tick)
                     self.agent = RobotAgent(self.robot, self.svc.scenario)
-                self._cond.wait_for(lambda: self._partner_ready(tick), timeout)
+                self._cond.wait_for(lambda t=tick: self._partner_ready(t), timeout)
                 partner = self._partner_state if self._partner_alive else None
                 self._last_done = tick
                 self._done_msg = sensors
@@ -137,7 +137,9 @@ class AgentService:
 def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.ArgumentParser:
     parser = parser or argparse.ArgumentParser(prog="tandem agent", description=__doc__)
     parser.add_argument("--robot", type=int, choices=(1, 2), required=True)
-    parser.add_argument("--scenario", type=Path, help="scenario file (default: scenarios/default.toml)")
+    parser.add_argument(
+        "--scenario", type=Path, help="scenario file (default: scenarios/default.toml)"
+    )
     return parser
 
 

@@ -26,9 +26,7 @@ class FootPose:
     contact: bool
 
 
-def foot_pose(
-    steps: list[Footstep], t: float, rest: FootPose, swing_height: float
-) -> FootPose:
+def foot_pose(steps: list[Footstep], t: float, rest: FootPose, swing_height: float) -> FootPose:
     """Pose of one foot at time ``t`` (s) from its own footsteps, sorted by t_start.
 
     ``rest`` is where the foot is if no step covers or precedes ``t``.
@@ -38,11 +36,7 @@ def foot_pose(
         if step.t_start <= t < step.t_end:
             return FootPose(step.x, step.y, 0.0, step.yaw, True)
         if step.t_start > t:
-            start = (
-                (prev.x, prev.y, prev.yaw, prev.t_end)
-                if prev is not None
-                else None
-            )
+            start = (prev.x, prev.y, prev.yaw, prev.t_end) if prev is not None else None
             if start is None:
                 return rest
             x0, y0, yaw0, t0 = start

@@ -128,9 +128,9 @@ class SimService:
         if self._alive["central_mpc"]:
             missing += [f"com_cmd {i}" for i in (1, 2) if self._tick_of(self._com.get(i)) < tick]
         for i in (1, 2):
-            if self._alive[f"robot_agent.{i}"] and sensing[i]:
-                if self._tick_of(self._arm.get(i)) < tick:
-                    missing.append(f"arm_cmd {i}")
+            live = self._alive[f"robot_agent.{i}"] and sensing[i]
+            if live and self._tick_of(self._arm.get(i)) < tick:
+                missing.append(f"arm_cmd {i}")
         return missing
 
     @staticmethod
@@ -199,14 +199,14 @@ class SimService:
             with self._cond:
                 if self.realtime:
                     ready = self._cond.wait_for(
-                        lambda: not self._expected(tick, sensing),
+                        lambda t=tick, s=sensing: not self._expected(t, s),
                         max(0.0, next_deadline - time.monotonic()),
                     )
                     if not ready:
                         self.deadline_misses += 1
                 else:
                     ready = self._cond.wait_for(
-                        lambda: not self._expected(tick, sensing) or not self.svc.running,
+                        lambda t=tick, s=sensing: not self._expected(t, s) or not self.svc.running,
                         timeout,
                     )
                 missing = self._expected(tick, sensing)
@@ -225,7 +225,8 @@ class SimService:
                 next_deadline += T
             elif missing and not ready:
                 self.svc.reject(
-                    self.svc.keys.clock, b"",
+                    self.svc.keys.clock,
+                    b"",
                     f"tick {tick}: no {', '.join(missing)} within {timeout} s; holding still",
                 )
                 self.world.hold()
@@ -242,7 +243,9 @@ class SimService:
         try:
             self.world.step(com, arm, steps)
         except ValueError as exc:  # a command the world refuses: hold, say why
-            self.svc.reject(self.svc.keys.clock, b"", f"tick {self.world.tick}: {exc}; holding still")
+            self.svc.reject(
+                self.svc.keys.clock, b"", f"tick {self.world.tick}: {exc}; holding still"
+            )
             self.world.hold()
 
     def update_status(self) -> None:
@@ -255,7 +258,9 @@ class SimService:
 
 def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.ArgumentParser:
     parser = parser or argparse.ArgumentParser(prog="tandem sim", description=__doc__)
-    parser.add_argument("--scenario", type=Path, help="scenario file (default: scenarios/default.toml)")
+    parser.add_argument(
+        "--scenario", type=Path, help="scenario file (default: scenarios/default.toml)"
+    )
     mode = parser.add_mutually_exclusive_group()
     mode.add_argument("--lockstep", action="store_true", help="wait for every command (default)")
     mode.add_argument("--realtime", action="store_true", help="pace ticks on the wall clock")

@@ -250,9 +250,7 @@ class SimWorld:
             st.com_acc = np.zeros(2)
             st.yaw_ref = float(q[2])
             st.rest = {
-                side: FootPose(
-                    f.x - st.slip_offset[0], f.y - st.slip_offset[1], 0.0, f.yaw, True
-                )
+                side: FootPose(f.x - st.slip_offset[0], f.y - st.slip_offset[1], 0.0, f.yaw, True)
                 for side, f in st.feet.items()
             }
             st.steps = {"left": [], "right": []}
@@ -579,8 +577,8 @@ class SimWorld:
                 zip(ri.bodies.tolist(), m.body_mass[ri.bodies].tolist(), strict=True)
             )
             angle = np.random.default_rng([sc.sim.seed, robot]).uniform(-np.pi, np.pi)
-            self._drift_step[robot] = sc.sim.odometry_drift * self.T * np.array(
-                [math.cos(angle), math.sin(angle)]
+            self._drift_step[robot] = (
+                sc.sim.odometry_drift * self.T * np.array([math.cos(angle), math.sin(angle)])
             )
         self._acc6 = np.zeros(6)
         """Output buffer of mj_objectAcceleration."""
