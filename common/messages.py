@@ -16,7 +16,6 @@ Units are SI unless a field says otherwise. Per-robot arrays are indexed by robo
 
 from __future__ import annotations
 
-import math
 from typing import Annotated, Any, Literal, TypeVar
 
 import msgspec
@@ -395,24 +394,12 @@ def encode(msg: Message) -> bytes:
     return _ENCODER.encode(msg)
 
 
-def _check_finite(value: object, path: str = "$") -> None:
-    # JSON has no NaN/inf, but msgspec accepts the literals; reject them explicitly.
-    if isinstance(value, float):
-        if not math.isfinite(value):
-            raise DecodeError(f"non-finite number at `{path}`")
-    elif isinstance(value, msgspec.Struct):
-        for field in value.__struct_fields__:
-            _check_finite(getattr(value, field), f"{path}.{field}")
-    elif isinstance(value, list):
-        for i, item in enumerate(value):
-            _check_finite(item, f"{path}[{i}]")
-    elif isinstance(value, dict):
-        for k, item in value.items():
-            _check_finite(item, f"{path}.{k}")
-
-
 def decode(payload: bytes | bytearray | memoryview, kind: type[M]) -> M:
-    """JSON bytes → a validated message of ``kind``; raises :class:`DecodeError`."""
+    """JSON bytes → a validated message of ``kind``; raises :class:`DecodeError`.
+
+    Non-finite numbers cannot get through: JSON has no NaN/Infinity literals (msgspec
+    rejects them as malformed) and a number too large for a float is out of range.
+    """
     data = bytes(payload)
     if len(data) > MAX_PAYLOAD_BYTES:
         raise DecodeError(f"payload of {len(data)} bytes exceeds {MAX_PAYLOAD_BYTES}")
@@ -425,7 +412,6 @@ def decode(payload: bytes | bytearray | memoryview, kind: type[M]) -> M:
         raise DecodeError(f"invalid {kind.__name__}: {exc}") from None
     except msgspec.DecodeError as exc:
         raise DecodeError(f"malformed JSON for {kind.__name__}: {exc}") from None
-    _check_finite(msg)
     return msg
 
 

@@ -68,6 +68,8 @@ def test_goal_typed_by_a_person_decodes_without_header() -> None:
     [
         (b'{"x": NaN, "y": 1}', "malformed"),
         (b'{"x": 1e999, "y": 1}', "out of range"),
+        (b'{"x": Infinity, "y": 1}', "malformed"),
+        (b'{"x": 1, "y": -Infinity}', "malformed"),
         (b'{"x": "two", "y": 1}', "$.x"),
         (b'{"y": 1}', "missing required field `x`"),
         (b'{"x": 1, "y": 1, "speed": 3}', "unknown field `speed`"),
