@@ -62,6 +62,10 @@ class BusConfig:
         return conf
 
 
+def _direct(handler: Callable[[zenoh.Sample], None]) -> zenoh.handlers.Callback:
+    return zenoh.handlers.Callback(handler, indirect=False)
+
+
 class TypedPublisher(Generic[M]):
     """Publishes one message type on one key, numbering its headers."""
 
@@ -123,8 +127,15 @@ class Bus:
         kind: type[M],
         on_message: Callable[[str, M], None],
         on_invalid: Callable[[str, bytes, m.DecodeError], None],
+        *,
+        direct: bool = True,
     ) -> zenoh.Subscriber:
-        """Decode every sample on ``key`` as ``kind``; bad payloads go to ``on_invalid``."""
+        """Decode every sample on ``key`` as ``kind``; bad payloads go to ``on_invalid``.
+
+        ``direct``: run the handler on zenoh's receiving thread (no hand-off to a Python
+        thread per subscriber: lower latency). Handlers must then be quick; pass
+        ``direct=False`` for one that may take long (it gets its own thread and queue).
+        """
 
         def handler(sample: zenoh.Sample) -> None:
             payload = sample.payload.to_bytes()
@@ -136,14 +147,14 @@ class Bus:
                 return
             on_message(key_str, msg)
 
-        sub = self.session.declare_subscriber(key, handler)
+        sub = self.session.declare_subscriber(key, _direct(handler) if direct else handler)
         self._declared.append(sub)
         return sub
 
     def subscribe_raw(
-        self, key: str, on_sample: Callable[[zenoh.Sample], None]
+        self, key: str, on_sample: Callable[[zenoh.Sample], None], *, direct: bool = True
     ) -> zenoh.Subscriber:
-        sub = self.session.declare_subscriber(key, on_sample)
+        sub = self.session.declare_subscriber(key, _direct(on_sample) if direct else on_sample)
         self._declared.append(sub)
         return sub
 

@@ -118,9 +118,12 @@ class Service:
         return self.bus.publisher(key, kind)
 
     def subscribe(
-        self, key: str, kind: type[M], handler: Callable[[str, M], None]
+        self, key: str, kind: type[M], handler: Callable[[str, M], None], *, direct: bool = True
     ) -> zenoh.Subscriber:
-        """Subscribe with validation: a bad payload or a handler failure → :meth:`reject`."""
+        """Subscribe with validation: a bad payload or a handler failure → :meth:`reject`.
+
+        ``direct=False`` for a handler that may take long (see :meth:`Bus.subscribe`).
+        """
 
         def on_message(key_str: str, msg: M) -> None:
             with self._inflight_done:
@@ -141,7 +144,7 @@ class Service:
         def on_invalid(key_str: str, payload: bytes, exc: m.DecodeError) -> None:
             self.reject(key_str, payload, str(exc))
 
-        return self.bus.subscribe(key, kind, on_message, on_invalid)
+        return self.bus.subscribe(key, kind, on_message, on_invalid, direct=direct)
 
     def reject(self, key: str, payload: bytes, reason: str) -> None:
         """Answer a rejected input on ``…/error`` and in the log; never raises."""

@@ -44,7 +44,7 @@ class PlannerService:
         keys = svc.keys
         self.path_pub = svc.publisher(keys.planner_path, m.Path)
         self.steps_pub = svc.publisher(keys.planner_footsteps, m.PlannerFootsteps)
-        svc.subscribe(keys.goal, m.Goal, self.on_goal)
+        svc.subscribe(keys.goal, m.Goal, self.on_goal, direct=False)  # planning takes a while
         svc.subscribe(keys.clock, m.Clock, self.on_clock)
         for robot in (1, 2):
             svc.subscribe(keys.state(robot), m.RobotState, self.on_state)
