@@ -10,21 +10,21 @@ ENV PIP_DISABLE_PIP_VERSION_CHECK=1 PIP_NO_CACHE_DIR=1 PIP_DEFAULT_TIMEOUT=180
 # docker/.build/pip.conf (+ CA bundle) exists when docker/build.sh generated it.
 COPY docker/ /tmp/docker/
 RUN python3 -m venv /opt/venv
-# Dependencies first, from pyproject.toml alone: a code change does not reinstall them.
-COPY pyproject.toml README.md /src/
+# Only the dependencies (from pyproject.toml) and the build backend go into this venv, so the
+# big venv layer of the final image stays cached when the code changes.
+COPY pyproject.toml /src/
 RUN set -e; \
     if [ -f /tmp/docker/.build/pip.conf ]; then export PIP_CONFIG_FILE=/tmp/docker/.build/pip.conf; fi; \
-    python3 -c "import tomllib; print('\n'.join(tomllib.load(open('/src/pyproject.toml', 'rb'))['project']['dependencies']))" > /tmp/requirements.txt; \
+    python3 -c "import tomllib; p = tomllib.load(open('/src/pyproject.toml', 'rb')); print('\n'.join(p['build-system']['requires'] + p['project']['dependencies']))" > /tmp/requirements.txt; \
     /opt/venv/bin/pip install -r /tmp/requirements.txt
-COPY common /src/common
-COPY services /src/services
-COPY benchmarks /src/benchmarks
-RUN set -e; \
-    if [ -f /tmp/docker/.build/pip.conf ]; then export PIP_CONFIG_FILE=/tmp/docker/.build/pip.conf; fi; \
-    /opt/venv/bin/pip install --no-deps /src
 
 FROM ${BASE_IMAGE}
 COPY --from=build /opt/venv /opt/venv
+ENV PATH=/opt/venv/bin:$PATH \
+    PYTHONUNBUFFERED=1 \
+    PYTHONDONTWRITEBYTECODE=1 \
+    TANDEM_ZENOH_CONNECT=tcp/router:7447 \
+    TANDEM_ROUTER_LISTEN=tcp/0.0.0.0:7447
 # The services run from /app (python -m services.<name>): the scenarios and assets are found
 # next to the code, as in a checkout.
 WORKDIR /app
@@ -33,10 +33,9 @@ COPY common common
 COPY services services
 COPY benchmarks benchmarks
 COPY scenarios scenarios
-ENV PATH=/opt/venv/bin:$PATH \
-    PYTHONUNBUFFERED=1 \
-    PYTHONDONTWRITEBYTECODE=1 \
-    TANDEM_ZENOH_CONNECT=tcp/router:7447 \
-    TANDEM_ROUTER_LISTEN=tcp/0.0.0.0:7447
+# tandem itself (the `tandem` command, its version in the run metadata): no index needed.
+RUN pip install --no-deps --no-build-isolation --no-index --no-cache-dir /app \
+    && rm -rf /app/build /app/*.egg-info
 RUN mkdir -p /app/runs
+LABEL org.tandem.stage=final
 CMD ["python", "-m", "common.router"]

@@ -89,4 +89,6 @@ start=$(date +%s)
 say "docker build -t $TAG (FROM $BASE)"
 # The legacy builder: this engine has no BuildKit/buildx client plugin.
 DOCKER_BUILDKIT=0 docker build "${NET[@]}" --build-arg BASE_IMAGE="$BASE" -t "$TAG" "${EXTRA[@]}" "$ROOT"
+# The previous tandem images this replaced (untagged now); the build stage stays, as the cache.
+docker image prune -f --filter label=org.tandem.stage=final >/dev/null
 say "built $TAG in $(( $(date +%s) - start )) s, $(docker image inspect -f '{{.Size}}' "$TAG" | awk '{printf "%.0f MB", $1/1e6}')"
