@@ -29,14 +29,7 @@ import zenoh
 from benchmarks.machine import machine_summary
 from common import messages as m
 from common.bus import Bus, BusConfig
-
-
-def _free_port() -> int:
-    import socket
-
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+from common.net import free_port
 
 
 def _sample_msg(header: m.Header) -> m.ComCmd:
@@ -89,7 +82,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--quick", action="store_true", help="500 messages")
     args = parser.parse_args(argv)
     count = 500 if args.quick else args.count
-    port = _free_port()
+    port = free_port()
     endpoint = f"tcp/127.0.0.1:{port}"
     router = subprocess.Popen(
         [sys.executable, "-m", "common.router", "--listen", endpoint],

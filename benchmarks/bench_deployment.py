@@ -27,15 +27,8 @@ from benchmarks.machine import machine_summary
 from common import config as cfg
 from common import messages as m
 from common.bus import Bus, BusConfig
+from common.net import free_port
 from services.launcher.composition import Composition
-
-
-def _free_port() -> int:
-    import socket
-
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def in_process(scenario: cfg.Scenario, ticks: int) -> float:
@@ -51,7 +44,7 @@ def in_process(scenario: cfg.Scenario, ticks: int) -> float:
 
 def deployment(ticks: int) -> tuple[float, float]:
     """Simulated s per wall s of ``tandem up``, and its start-up time (s)."""
-    port = _free_port()
+    port = free_port()
     endpoint = f"tcp/127.0.0.1:{port}"
     root = f"bench{uuid.uuid4().hex[:6]}"
     out = tempfile.mkdtemp(prefix="bench-deploy-")

@@ -22,14 +22,7 @@ import uuid
 from benchmarks.machine import machine_summary
 from common import messages as m
 from common.bus import Bus, BusConfig
-
-
-def _free_port() -> int:
-    import socket
-
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+from common.net import free_port
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -40,7 +33,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--quick", action="store_true", help="30 s")
     args = parser.parse_args(argv)
     seconds = 30.0 if args.quick else args.minutes * 60
-    endpoint = f"tcp/127.0.0.1:{_free_port()}"
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
     root = f"rt{uuid.uuid4().hex[:6]}"
     proc = subprocess.Popen(
         [

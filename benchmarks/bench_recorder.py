@@ -15,7 +15,6 @@ import argparse
 import json
 import os
 import signal
-import socket
 import subprocess
 import sys
 import tempfile
@@ -25,23 +24,8 @@ from pathlib import Path
 from mcap.writer import CompressionType, Writer
 
 from benchmarks.machine import machine_summary
+from common.net import free_port, wait_port
 from services.recorder.reading import read_run
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def _wait_port(port: int, timeout: float = 15.0) -> None:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        with socket.socket() as s:
-            if s.connect_ex(("127.0.0.1", port)) == 0:
-                return
-        time.sleep(0.1)
-    raise RuntimeError("router did not come up")
 
 
 def bare_writer_rate(payloads: list[bytes]) -> float:
@@ -69,7 +53,7 @@ def main(argv: list[str] | None = None) -> int:
     seconds = 1.5 if args.quick else args.seconds
     publishers = 2  # each a process, so the offered load is not one Python loop's limit
 
-    port = _free_port()
+    port = free_port()
     endpoint = f"tcp/127.0.0.1:{port}"
     env = {**os.environ, "TANDEM_ZENOH_CONNECT": endpoint, "TANDEM_ROOT": "bench"}
     out = Path(tempfile.mkdtemp(prefix="bench-recorder-"))
@@ -81,7 +65,7 @@ def main(argv: list[str] | None = None) -> int:
     recorder = None
     steps = []
     try:
-        _wait_port(port)
+        wait_port(port)
         recorder = subprocess.Popen(
             [sys.executable, "-m", "services.recorder", "--out", str(out)],
             env=env,

@@ -61,7 +61,8 @@ class Service:
         self.last_error = ""
         self.stop_event = threading.Event()
         self.started_at = time.monotonic()
-        self._on_param = on_param
+        self.on_param = on_param
+        """Called with (name, value) after a run-time parameter changed; may raise ValueError."""
         self._lock = threading.RLock()
         self._clock_stamp = 0.0
         self._error_pub = self.bus.publisher(self.keys.error(name), m.Error)
@@ -212,9 +213,9 @@ class Service:
             raise ValueError(str(exc)) from None
         value: Any = cfg.get_param(scenario, msg.name)
         previous, self.scenario = self.scenario, scenario
-        if self._on_param is not None:
+        if self.on_param is not None:
             try:
-                self._on_param(msg.name, value)  # reads self.scenario, the new one
+                self.on_param(msg.name, value)  # reads self.scenario, the new one
             except Exception:
                 self.scenario = previous
                 raise

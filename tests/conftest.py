@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import os
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -19,15 +18,11 @@ from pathlib import Path
 
 import pytest
 
+from common.net import free_port, port_open
+
 ROOT = Path(__file__).resolve().parent.parent
 PYTHON = sys.executable
 ZENOH_CLI = str(Path(sys.executable).with_name("zenoh"))
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 @dataclass
@@ -121,17 +116,9 @@ def start_router(tmp: Path) -> tuple[BusEnv, Proc]:
     }
     bus_env = BusEnv(endpoint, root, tmp, env)
     router = bus_env.spawn("router", "-m", "common.router", "--listen", endpoint)
-    wait_for(
-        lambda: _port_open(port) or not router.alive(), timeout=15, what="the router to listen"
-    )
+    wait_for(lambda: port_open(port) or not router.alive(), timeout=15, what="the router to listen")
     assert router.alive(), router.log()
     return bus_env, router
-
-
-def _port_open(port: int) -> bool:
-    with socket.socket() as s:
-        s.settimeout(0.2)
-        return s.connect_ex(("127.0.0.1", port)) == 0
 
 
 @pytest.fixture(scope="module")

@@ -21,8 +21,9 @@ import pytest
 
 from common import config as cfg
 from common import messages as m
+from common.net import free_port, port_open
 from services.recorder.analysis import RunReport, analyse
-from tests.conftest import ROOT, ZENOH_CLI, _port_open, free_port, wait_for
+from tests.conftest import ROOT, ZENOH_CLI, wait_for
 
 pytestmark = pytest.mark.slow
 SCENARIOS = ROOT / "scenarios"
@@ -86,7 +87,7 @@ class Run:
         from common.bus import Bus, BusConfig
 
         port = int(self.endpoint.rsplit(":", 1)[1])
-        wait_for(lambda: _port_open(port), timeout=30, what="router")
+        wait_for(lambda: port_open(port), timeout=30, what="router")
         self._bus = Bus(BusConfig(connect=(self.endpoint,), root=self.root), sender="e2e")
         self._bus.subscribe(self._bus.keys.truth, m.Truth, self._on_truth, lambda *a: None)
 

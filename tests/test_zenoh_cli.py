@@ -18,7 +18,8 @@ from pathlib import Path
 import pytest
 
 from common import messages as m
-from tests.conftest import ROOT, ZENOH_CLI, _port_open, free_port, wait_for
+from common.net import free_port, port_open
+from tests.conftest import ROOT, ZENOH_CLI, wait_for
 
 SERVICES = ("recorder", "planner", "central_mpc", "robot_agent.1", "robot_agent.2", "simulator")
 
@@ -55,7 +56,7 @@ class Deployment:
 
         port = int(self.endpoint.rsplit(":", 1)[1])
         wait_for(
-            lambda: _port_open(port) or self.proc.poll() is not None, timeout=30, what="the router"
+            lambda: port_open(port) or self.proc.poll() is not None, timeout=30, what="the router"
         )
         self.bus = Bus(BusConfig(connect=(self.endpoint,), root=self.root), sender="cli-test")
         keys = self.bus.keys

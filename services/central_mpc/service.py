@@ -248,14 +248,9 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
 
 def run(args: argparse.Namespace) -> int:
     scenario = cfg.load_scenario(args.scenario)
-    service: MpcService | None = None
-
-    def on_param(name: str, value: object) -> None:
-        if service is not None:
-            service.on_param(name, value)
-
-    with Service("central_mpc", scenario, on_param=on_param) as svc:
+    with Service("central_mpc", scenario) as svc:
         service = MpcService(svc)
+        svc.on_param = service.on_param
         svc.start()
         service.run()
     return 0

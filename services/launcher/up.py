@@ -25,7 +25,6 @@ import math
 import os
 import re
 import signal
-import socket
 import subprocess
 import sys
 import threading
@@ -36,6 +35,7 @@ from pathlib import Path
 from common import config as cfg
 from common import messages as m
 from common.bus import Bus, BusConfig
+from common.net import port_open
 from common.pair import wrap_angle
 from services.recorder.analysis import analyse
 
@@ -164,9 +164,8 @@ class Deployment:
         host, port = self.endpoint.split("/", 1)[1].rsplit(":", 1)
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
-            with socket.socket() as s:
-                if s.connect_ex((host, int(port))) == 0:
-                    return
+            if port_open(int(port), host):
+                return
             self._check_children()
             time.sleep(0.1)
         raise RuntimeError(f"router did not listen on {self.endpoint}")

@@ -145,14 +145,9 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
 
 def run(args: argparse.Namespace) -> int:
     scenario = cfg.load_scenario(args.scenario)
-    service: AgentService | None = None
-
-    def on_param(name: str, value: object) -> None:
-        if service is not None:
-            service.on_param(name, value)
-
-    with Service(f"robot_agent.{args.robot}", scenario, on_param=on_param) as svc:
+    with Service(f"robot_agent.{args.robot}", scenario) as svc:
         service = AgentService(svc, args.robot)
+        svc.on_param = service.on_param
         svc.start()
         service.run()
     return 0
