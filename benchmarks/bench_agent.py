@@ -14,6 +14,7 @@ import time
 
 import numpy as np
 
+from benchmarks.machine import machine_summary
 from common.config import load_scenario
 from common.messages import Footstep, Sensors, header
 from common.pair import robot_pose
@@ -76,6 +77,7 @@ def main(argv: list[str] | None = None) -> int:
         a1.mass.update(float(a1.observer.total[2]), float(a1.observer.total_variance[2]))
         est_us.append((time.perf_counter() - t0) * 1e6)
     ag, es = np.array(agent_us[10:]), np.array(est_us[10:])
+    print(machine_summary())
     print(f"ticks: {len(ag)}  python {platform.python_version()}")
     for name, v in (("agent tick", ag), ("estimation", es)):
         print(f"{name:14s} p50 {np.percentile(v, 50):8.1f} us  p99 {np.percentile(v, 99):8.1f} us")

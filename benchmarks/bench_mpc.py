@@ -34,7 +34,7 @@ from common.config import ModelConfig, MpcConfig
 from services.central_mpc.axis_mpc import AxisMpc
 from services.central_mpc.qp import AxisQp, QpData
 from services.central_mpc.simulation import WalkSpec, pace_footsteps
-from services.central_mpc.zmp_reference import zmp_reference
+from services.central_mpc.zmp_reference import zmp_reference, zmp_reference_at
 
 
 def record_ticks(mc: ModelConfig, cfg: MpcConfig, axis: str, ticks: int) -> list[tuple]:
@@ -202,7 +202,38 @@ def main(argv: list[str] | None = None) -> int:
     mpc.set_mass(2.0)
     t_cached = time.perf_counter() - t0
     print(f"mass update (one axis): new model {t_new * 1e3:.2f} ms, cached {t_cached * 1e3:.3f} ms")
+    _bench_zmp_reference(mc, mpc.N)
     return 0
+
+
+def _bench_zmp_reference(mc: ModelConfig, N: int) -> None:
+    """ZMP reference of one robot over the horizon: vectorized vs the per-sample reference.
+
+    Footsteps of the walk above (a window of 7 steps, as the agents publish); p50 of 200
+    calls at horizon starts spread over the walk, µs.
+    """
+    steps = pace_footsteps(0.0, WalkSpec(), 8.0)[:7]
+    t_end = max(s.t_end for s in steps)
+    starts = np.linspace(0.0, t_end, 200)
+    per_sample = [
+        lambda t: np.array([zmp_reference_at(steps, t + (j + 1) * mc.T) for j in range(N)]),
+        lambda t: zmp_reference(steps, t, mc.T, N),
+    ]
+    out = []
+    for fn in per_sample:
+        times = np.empty(starts.size)
+        for i, t in enumerate(starts):
+            t0 = time.perf_counter()
+            fn(float(t))
+            times[i] = time.perf_counter() - t0
+        out.append(float(np.percentile(times, 50)) * 1e6)
+    diff = max(
+        float(np.abs(per_sample[0](float(t)) - per_sample[1](float(t))).max()) for t in starts
+    )
+    print(
+        f"zmp_reference (one robot, N = {N}): per-sample {out[0]:.1f} us, vectorized "
+        f"{out[1]:.1f} us p50 (x{out[0] / out[1]:.1f}), max difference {diff:.1e} m"
+    )
 
 
 if __name__ == "__main__":

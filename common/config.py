@@ -208,6 +208,8 @@ class ArmConfig(Section, kw_only=True):
     """First-order lag of the hand offset toward its compliance target, s (smooths the loop)."""
     ik_iterations: int = 8
     """Damped least-squares iterations of the arm IK per tick (warm-started)."""
+    ik_tolerance: float = 1e-7
+    """The arm IK stops once every task error is below this, m (position) and rad (pitch)."""
     enabled: bool = True
     """Run the compliance controller (off: the arms hold their reference)."""
     hand_stiffness: float = 100.0

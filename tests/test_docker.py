@@ -36,8 +36,15 @@ pytestmark = [pytest.mark.docker, pytest.mark.timeout(4 * 3600)]
 
 ENDPOINT = "tcp/127.0.0.1:7447"
 SERVICES = ("recorder", "planner", "central_mpc", "robot_agent.1", "robot_agent.2", "simulator")
-CONTAINERS = ("router", "recorder", "planner", "central_mpc", "robot_agent_1", "robot_agent_2",
-              "simulator")
+CONTAINERS = (
+    "router",
+    "recorder",
+    "planner",
+    "central_mpc",
+    "robot_agent_1",
+    "robot_agent_2",
+    "simulator",
+)
 GOAL_TIMEOUT = float(os.environ.get("TANDEM_DOCKER_GOAL_TIMEOUT", "1800"))
 
 
@@ -89,7 +96,9 @@ def compose() -> list[str]:
 def _zenoh(*args: str, timeout: float = 30.0) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
         [ZENOH_CLI, "--mode", "client", "--connect", ENDPOINT, *args],
-        capture_output=True, text=True, timeout=timeout,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
     )
 
 
@@ -109,8 +118,13 @@ def test_compose_up_reaches_goal_and_records(compose: list[str], tmp_path: Path)
     tol_yaw = scenario.planner.goal_tolerance_yaw
 
     t0 = time.monotonic()
-    build = subprocess.run([str(ROOT / "docker" / "build.sh")], cwd=ROOT, capture_output=True,
-                           text=True, timeout=3 * 3600)
+    build = subprocess.run(
+        [str(ROOT / "docker" / "build.sh")],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=3 * 3600,
+    )
     (tmp_path / "build.log").write_text(build.stdout + build.stderr)
     output = build.stdout + build.stderr
     assert build.returncode == 0, f"docker/build.sh failed:\n{output[-4000:]}"
@@ -129,8 +143,9 @@ def test_compose_up_reaches_goal_and_records(compose: list[str], tmp_path: Path)
     dc = [*compose, "-p", project, "-f", str(ROOT / "docker-compose.yml")]
 
     def run_dc(*args: str, timeout: float = 300) -> subprocess.CompletedProcess[str]:
-        return subprocess.run([*dc, *args], cwd=ROOT, env=env, capture_output=True, text=True,
-                              timeout=timeout)
+        return subprocess.run(
+            [*dc, *args], cwd=ROOT, env=env, capture_output=True, text=True, timeout=timeout
+        )
 
     def container_states() -> dict[str, str]:
         states = {}
@@ -140,8 +155,9 @@ def test_compose_up_reaches_goal_and_records(compose: list[str], tmp_path: Path)
                 states[service] = "missing"
                 continue
             fmt = "{{.State.Status}} {{.State.ExitCode}}"
-            out = subprocess.run(["docker", "inspect", "-f", fmt, ids[0]],
-                                 capture_output=True, text=True).stdout.strip()
+            out = subprocess.run(
+                ["docker", "inspect", "-f", fmt, ids[0]], capture_output=True, text=True
+            ).stdout.strip()
             states[service] = out or "missing"
         return states
 
@@ -217,9 +233,13 @@ def test_compose_up_reaches_goal_and_records(compose: list[str], tmp_path: Path)
                     _log(f"{stamp}, closest {best[0]:.3f} m / {math.degrees(best[1]):.1f}°")
                 if now - t_goal > GOAL_TIMEOUT:
                     truth = latest.get("truth")
-                    where = "no truth received" if truth is None else (
-                        f"table at {tuple(round(v, 3) for v in truth.table)} after "
-                        f"{truth.header.stamp:.1f} s of sim time"
+                    where = (
+                        "no truth received"
+                        if truth is None
+                        else (
+                            f"table at {tuple(round(v, 3) for v in truth.table)} after "
+                            f"{truth.header.stamp:.1f} s of sim time"
+                        )
                     )
                     pytest.fail(
                         f"goal ({goal.x}, {goal.y}, {goal.yaw}) not reached within "
@@ -228,8 +248,10 @@ def test_compose_up_reaches_goal_and_records(compose: list[str], tmp_path: Path)
                         f"{math.degrees(tol_yaw):.1f}°); {where}; plans seen {len(plans)}"
                     )
             truth = latest["truth"]
-            _log(f"goal reached at sim {truth.header.stamp:.1f} s after "
-                 f"{time.monotonic() - t_goal:.0f} s wall")
+            _log(
+                f"goal reached at sim {truth.header.stamp:.1f} s after "
+                f"{time.monotonic() - t_goal:.0f} s wall"
+            )
 
         # SIGTERM to every container (reverse dependency order); all stop cleanly.
         stop = run_dc("stop", "-t", "60", timeout=600)

@@ -142,10 +142,10 @@ def solve_dual(
             bound = np.where(modes[held] > 0, hi[held], lo[held])
             rhs = d_unc[held] - bound
             if fixed.size:
-                rhs -= M[np.ix_(held, fixed)] @ y[fixed]
+                rhs -= M[held[:, None], fixed] @ y[fixed]  # = M[np.ix_(held, fixed)]
             s = rows.scale[held]  # unit-diagonal scaling of M_FF
             try:
-                target = s * np.linalg.solve(M[np.ix_(held, held)] * np.outer(s, s), s * rhs)
+                target = s * np.linalg.solve(M[held[:, None], held] * np.outer(s, s), s * rhs)
             except np.linalg.LinAlgError:
                 return None
             step = target - y[held]

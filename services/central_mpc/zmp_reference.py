@@ -68,8 +68,87 @@ def zmp_reference_at(steps: Sequence[Footstep], t: float) -> Array:
 
 
 def zmp_reference(steps: Sequence[Footstep], t0: float, T: float, N: int) -> Array:
-    """Reference at t0 + T, …, t0 + N T (the horizon's k+1…k+N), N×2, m, world."""
-    return np.array([zmp_reference_at(steps, t0 + (j + 1) * T) for j in range(N)])
+    """Reference at t0 + T, …, t0 + N T (the horizon's k+1…k+N), N×2, m, world.
+
+    Vectorized over the samples and the steps (:func:`zmp_reference_samples`); equal, bit
+    for bit, to :func:`zmp_reference_at` at each sample (the reference implementation).
+    """
+    return zmp_reference_samples(steps, t0 + np.arange(1, N + 1) * T)
+
+
+def _ranks(*keys: Array) -> npt.NDArray[np.intp]:
+    """Rank of each step in the lexicographic order of ``keys`` (first key first), ties
+    broken by list order: the step Python's ``min(..., key=lambda s: keys)`` returns has
+    the lowest rank among those considered."""
+    order = np.lexsort((np.arange(keys[0].size), *reversed(keys)))
+    rank = np.empty(order.size, dtype=np.intp)
+    rank[order] = np.arange(order.size)
+    return rank
+
+
+def _argmin_rank(mask: npt.NDArray[np.bool_], rank: npt.NDArray[np.intp]) -> npt.NDArray[np.intp]:
+    """Per row, the step of lowest rank among ``mask`` (rows must not be empty)."""
+    return np.where(mask, rank, rank.size).argmin(axis=1)
+
+
+def zmp_reference_samples(steps: Sequence[Footstep], ts: npt.ArrayLike) -> Array:
+    """Reference ZMP (x, y), m, world, at each sim time of ``ts`` (s): len(ts)×2.
+
+    The vectorized :func:`zmp_reference_at` (same cases, same tie-breaking — first step
+    in list order — and the same floating-point operations, so bit-identical results).
+    """
+    t = np.asarray(ts, dtype=float).reshape(-1)
+    n = len(steps)
+    if n == 0:
+        raise ValueError("no footsteps: the ZMP reference is undefined")
+    if n == 1 or len({id(s) for s in steps}) != n:
+        # one step, or the same object listed twice (identity matters in the reference)
+        return np.array([zmp_reference_at(steps, float(tk)) for tk in t]).reshape(-1, 2)
+    data = np.array([(s.x, s.y, s.t_start, s.t_end) for s in steps], dtype=float)
+    xy, t_s, t_e = data[:, :2], data[:, 2], data[:, 3]
+    out = np.empty((t.size, 2))
+    tc = t[:, None]
+    active = (t_s <= tc) & (tc <= t_e)  # (sample, step)
+    n_active = active.sum(axis=1)
+
+    # no step in support: before the first, after the last, or a gap
+    none = np.flatnonzero(n_active == 0)
+    if none.size:
+        by_start = np.argsort(t_s, kind="stable")
+        by_end = np.argsort(t_e, kind="stable")
+        tn = t[none]
+        before_all = tn < t_s[by_start[0]]
+        after_all = ~before_all & (tn > t_e[by_end[-1]])
+        gap = ~before_all & ~after_all
+        out[none[before_all]] = 0.5 * (xy[by_start[0]] + xy[by_start[1]])
+        out[none[after_all]] = 0.5 * (xy[by_end[-1]] + xy[by_end[-2]])
+        if gap.any():  # the step that ended last before t (max t_end, first in list)
+            ended = t_e < tn[gap][:, None]
+            out[none[gap]] = xy[_argmin_rank(ended, _ranks(-t_e))]
+
+    one = np.flatnonzero(n_active == 1)
+    if one.size:
+        out[one] = xy[np.argmax(active[one], axis=1)]
+
+    # double support: from the foot that leaves first to the one that lands last
+    two = np.flatnonzero(n_active >= 2)
+    if two.size:
+        act = active[two]
+        lv = _argmin_rank(act, _ranks(t_e, t_s))  # min (t_end, t_start)
+        act[np.arange(two.size), lv] = False
+        st = _argmin_rank(act, _ranks(-t_s, -t_e))  # max (t_start, t_end) of the others
+        x_l, x_s = xy[lv], xy[st]
+        mid = 0.5 * (x_l + x_s)
+        start = np.where((t_s[st] > t_s[lv])[:, None], x_l, mid)
+        end = np.where((t_e[st] > t_e[lv])[:, None], x_s, mid)
+        t0, t1 = t_s[st], t_e[lv]
+        ramp = t1 > t0
+        with np.errstate(divide="ignore", invalid="ignore"):
+            s = (t[two] - t0) / (t1 - t0)
+        s = np.minimum(1.0, np.maximum(0.0, s))
+        w = np.where(ramp, s * s * (3.0 - 2.0 * s), 1.0)[:, None]
+        out[two] = (1.0 - w) * start + w * end
+    return out
 
 
 def support_interval_at(

@@ -34,7 +34,6 @@ import numpy.typing as npt
 import pinocchio as pin
 
 from common.config import ArmConfig
-from services.robot_agent.force import deadband
 from services.robot_agent.kinematics import ArmModel
 
 Vector = npt.NDArray[np.float64]
@@ -59,27 +58,57 @@ def solve_arm_ik(
     arm cannot hold a full 6-D pose, the position and the pitch are what keep the grip
     points in a horizontal plane.
     """
+    return solve_arm_ik_converged(arm, q_init, targets, iterations, damping, tolerance)[0]
+
+
+def _ik_index(arm: ArmModel) -> tuple[tuple[Vector, Vector], ...]:
+    """Per arm, the (task rows, arm columns) ``np.ix_`` of its hand Jacobian (cached)."""
+    idx = getattr(arm, "_ik_index_cache", None)
+    if idx is None:
+        idx = tuple(np.ix_(_TASK_ROWS, cols) for cols in arm.arm_joints)
+        arm._ik_index_cache = idx  # type: ignore[attr-defined]
+    return idx
+
+
+def solve_arm_ik_converged(
+    arm: ArmModel,
+    q_init: Vector,
+    targets: tuple[pin.SE3, pin.SE3],
+    iterations: int,
+    damping: float = 1e-6,
+    tolerance: float = 1e-7,
+) -> tuple[Vector, bool]:
+    """:func:`solve_arm_ik` and whether it converged (every task error < ``tolerance``).
+
+    One kinematics pass per iteration: the Jacobians reuse the forward kinematics of the
+    error check (:meth:`ArmModel.jacobians_at_last_poses`), the index sets are cached,
+    and both arms' 4×4 damped systems are solved in one batched call.
+    """
     q = np.array(q_init, dtype=float)
-    rows = list(_TASK_ROWS)
+    index = _ik_index(arm)
+    cols = arm.arm_joints
+    t_pos = [t.translation for t in targets]
+    t_rot = [t.rotation for t in targets]
+    reg = damping * np.eye(4)
+    err = np.empty((2, 4))
+    Js = np.empty((2, 4, 4))
     for _ in range(iterations):
-        poses = arm.hand_poses(q)
-        errs = []
-        for pose, target in zip(poses, targets, strict=True):
-            err = np.empty(4)
-            err[:3] = target.translation - pose.translation
-            err[3] = pin.log3(target.rotation @ pose.rotation.T)[1]
-            errs.append(err)
-        if max(float(np.abs(e).max()) for e in errs) < tolerance:
-            break  # warm-started: usually converged after one or two iterations
-        jacs = arm.hand_jacobians(q)
-        for side, (err, J) in enumerate(zip(errs, jacs, strict=True)):
-            cols = list(arm.arm_joints[side])
-            Js = J[np.ix_(rows, cols)]
-            dq = Js.T @ np.linalg.solve(Js @ Js.T + damping * np.eye(4), err)
-            q[cols] += dq
-        lo, hi = arm.model.lowerPositionLimit, arm.model.upperPositionLimit
-        q = np.clip(q, lo, hi)
-    return q
+        poses = arm.poses_at(q)
+        for side, pose in enumerate(poses):
+            err[side, :3] = t_pos[side] - pose.translation
+            err[side, 3] = pin.log3(t_rot[side] @ pose.rotation.T)[1]
+        if float(np.abs(err).max()) < tolerance:
+            return q, True  # warm-started: usually converged after one or two iterations
+        jacs = arm.jacobians_at_last_poses()
+        for side in range(2):
+            Js[side] = jacs[side][index[side]]
+        JsT = Js.transpose(0, 2, 1)
+        lam = np.linalg.solve(Js @ JsT + reg, err[:, :, None])
+        dq = JsT @ lam
+        for side in range(2):
+            q[list(cols[side])] += dq[side, :, 0]
+        np.clip(q, arm.lower, arm.upper, out=q)
+    return q, False
 
 
 @dataclass
@@ -102,6 +131,9 @@ class ArmCompliance:
     """Reference hand poses T_r^{h,ref} (left, right), torso frame."""
     q_target: Vector = field(init=False)
     _sp: tuple[int, int] = field(init=False)
+    _ik_done: tuple[float, tuple[pin.SE3, pin.SE3], Vector] | None = field(init=False, default=None)
+    """(offset, hand_refs, q_target) of the last IK that converged: the same target from
+    the same q_target needs no IK (the solve would return q_target unchanged)."""
 
     def __post_init__(self) -> None:
         self.hand_refs = tuple(p.copy() for p in self.arm.hand_poses(self.q_ref))  # type: ignore[assignment]
@@ -121,12 +153,12 @@ class ArmCompliance:
 
         τ_m = g(q) − Jᵀ F_ext (static arm), with the estimated hand forces minus their x part.
         """
-        self.arm.forward(q)
-        jl, jr = self.arm.hand_jacobians(q)
+        jl, jr = self.arm.hand_jacobians(q)  # memoized per q: shared with the agent's tick
         f = np.array(hand_forces, dtype=float).reshape(2, 3)
         f[:, 0] = 0.0
         tau = self.arm.gravity(q) - jl[:3].T @ f[0] - jr[:3].T @ f[1]
-        return float(np.mean([tau[i] / self.kp[i] for i in self._sp]))
+        i, j = self._sp
+        return (float(tau[i] / self.kp[i]) + float(tau[j] / self.kp[j])) / 2.0
 
     def static_compliance(self, q: Vector | None = None) -> float:
         """Steady-state hand yield per N of total F_x, m/N (inside the range, outside deadbands).
@@ -144,10 +176,11 @@ class ArmCompliance:
         self, q: Vector, position_errors: Vector, hand_forces: Vector, force_x: float
     ) -> float:
         """Δx^h of Fig. 15 (m) before the clip and the lag."""
-        q_e = float(np.mean([position_errors[i] for i in self._sp]))
+        i, j = self._sp
+        q_e = (float(position_errors[i]) + float(position_errors[j])) / 2.0
         e = q_e - self.shoulder_error_without_fx(q, hand_forces) - self.cfg.q_e_ref
-        e = float(deadband(np.array(e), self.cfg.q_e_threshold))
-        fx = float(deadband(np.array(force_x), self.cfg.force_threshold))
+        e = _deadband(e, self.cfg.q_e_threshold)
+        fx = _deadband(float(force_x), self.cfg.force_threshold)
         feedback = self.cfg.Kp2 * self.shoulder_lever(q) * self.cfg.Kp1 * e
         return feedback + self.cfg.K_ff * fx
 
@@ -166,12 +199,26 @@ class ArmCompliance:
             target = 0.0
         else:
             target = self.target_offset(q, position_errors, hand_forces, force_x)
-        target = float(np.clip(target, -self.cfg.hand_range, self.cfg.hand_range))
+        r = self.cfg.hand_range
+        target = min(max(float(target), -r), r)
         a = self.dt / (self.cfg.time_constant + self.dt)
         self.offset += a * (target - self.offset)
-        self.q_target = solve_arm_ik(
-            self.arm, self.q_target, self.hand_targets(), self.cfg.ik_iterations
+        done = self._ik_done
+        if (
+            done is not None
+            and done[0] == self.offset
+            and done[1] is self.hand_refs
+            and done[2] is self.q_target
+        ):
+            return self.q_target  # same target, already converged: the IK is a no-op
+        self.q_target, converged = solve_arm_ik_converged(
+            self.arm,
+            self.q_target,
+            self.hand_targets(),
+            self.cfg.ik_iterations,
+            tolerance=self.cfg.ik_tolerance,
         )
+        self._ik_done = (self.offset, self.hand_refs, self.q_target) if converged else None
         return self.q_target
 
     def hand_targets(self) -> tuple[pin.SE3, pin.SE3]:
@@ -187,6 +234,11 @@ class ArmCompliance:
 
     def release(self) -> None:
         self.held = False
+
+
+def _deadband(value: float, threshold: float) -> float:
+    """Scalar :func:`services.robot_agent.force.deadband`: |v| < threshold reads as 0."""
+    return 0.0 if abs(value) < threshold else value
 
 
 def q_reference(arm: ArmModel, posture: Mapping[str, float]) -> Vector:

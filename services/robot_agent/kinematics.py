@@ -39,6 +39,16 @@ class ArmModel:
     """Left, right hand bodies (grip points) frames."""
     arm_joints: tuple[tuple[int, ...], tuple[int, ...]] = field(init=False)
     """Indices in q of the left and right arm joints."""
+    lower: Vector = field(init=False)
+    """Joint lower limits, rad (the model's, cached as an array)."""
+    upper: Vector = field(init=False)
+    """Joint upper limits, rad."""
+    _torso_inv: pin.SE3 | None = field(init=False, default=None)
+    """Inverse torso placement when constant (torso on the fixed root), else None."""
+    _memo_key: bytes | None = field(init=False, default=None)
+    _memo: dict[str, object] = field(init=False, default_factory=dict)
+    """Results at the last q asked for (poses, jacobians, gravity): several callers per tick
+    ask for the same measured q; cleared whenever another q is asked for."""
 
     def __post_init__(self) -> None:
         self.data = self.model.createData()
@@ -52,6 +62,12 @@ class ArmModel:
             tuple(i for i, n in enumerate(self.joint_names) if n.startswith(f"{s}_"))
             for s in ARM_SIDES
         )
+        self.lower = np.array(self.model.lowerPositionLimit, dtype=float)
+        self.upper = np.array(self.model.upperPositionLimit, dtype=float)
+        if self.model.frames[self.torso_frame].parentJoint == 0:  # fixed to the root
+            pin.forwardKinematics(self.model, self.data, pin.neutral(self.model))
+            pin.updateFramePlacements(self.model, self.data)
+            self._torso_inv = self.data.oMf[self.torso_frame].inverse()
 
     @classmethod
     def from_mjcf(cls, path: str | Path | None = None) -> ArmModel:
@@ -78,30 +94,81 @@ class ArmModel:
         pin.forwardKinematics(self.model, self.data, q)
         pin.updateFramePlacements(self.model, self.data)
 
+    def _memo_get(self, q: Vector, name: str) -> object | None:
+        key = np.asarray(q, dtype=float).tobytes()
+        if key != self._memo_key:
+            self._memo_key = key
+            self._memo.clear()
+            return None
+        return self._memo.get(name)
+
+    def _poses_from_data(self) -> tuple[pin.SE3, pin.SE3]:
+        """Hand poses in the torso frame from the frame placements now in ``data``."""
+        oMf = self.data.oMf
+        torso_inv = self._torso_inv
+        if torso_inv is None:
+            torso_inv = oMf[self.torso_frame].inverse()
+        return torso_inv * oMf[self.hand_frames[0]], torso_inv * oMf[self.hand_frames[1]]
+
     def hand_poses(self, q: Vector) -> tuple[pin.SE3, pin.SE3]:
-        """T_{r}^{hl}, T_{r}^{hr}: left and right hand poses in the torso frame."""
-        self.forward(q)
-        torso_inv = self.data.oMf[self.torso_frame].inverse()
-        return (
-            torso_inv * self.data.oMf[self.hand_frames[0]],
-            torso_inv * self.data.oMf[self.hand_frames[1]],
-        )
+        """T_{r}^{hl}, T_{r}^{hr}: left and right hand poses in the torso frame.
+
+        Memoized for the last q (the returned poses are shared: do not modify them).
+        """
+        poses = self._memo_get(q, "poses")
+        if poses is None:
+            self.forward(q)
+            poses = self._poses_from_data()
+            self._memo["poses"] = poses
+        return poses  # type: ignore[return-value]
 
     def hand_jacobians(self, q: Vector) -> tuple[Vector, Vector]:
         """6×nq Jacobians of the hand sites (linear; angular), torso-aligned axes.
 
-        The torso is the fixed root, so world-aligned = torso-aligned. Call after
-        :meth:`forward` or :meth:`hand_poses` with the same q.
+        The torso is the fixed root, so world-aligned = torso-aligned. Memoized for the last
+        q (read-only arrays).
         """
-        pin.computeJointJacobians(self.model, self.data, q)
+        jacs = self._memo_get(q, "jacobians")
+        if jacs is None:
+            pin.computeJointJacobians(self.model, self.data, q)
+            jacs = self._frame_jacobians()
+            self._memo["jacobians"] = jacs
+        return jacs  # type: ignore[return-value]
+
+    def _frame_jacobians(self) -> tuple[Vector, Vector]:
+        """Hand Jacobians from the joint Jacobians now in ``data`` (read-only arrays)."""
         rf = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-        return tuple(  # type: ignore[return-value]
-            pin.getFrameJacobian(self.model, self.data, f, rf) for f in self.hand_frames
-        )
+        out = []
+        for f in self.hand_frames:
+            J = pin.getFrameJacobian(self.model, self.data, f, rf)
+            J.flags.writeable = False
+            out.append(J)
+        return out[0], out[1]
+
+    def poses_at(self, q: Vector) -> tuple[pin.SE3, pin.SE3]:
+        """Hand poses at q (rad), torso frame, not memoized (an IK iterate).
+
+        Leaves the kinematics of q in ``data`` for :meth:`jacobians_at_last_poses`.
+        """
+        self.forward(q)
+        return self._poses_from_data()
+
+    def jacobians_at_last_poses(self) -> tuple[Vector, Vector]:
+        """Hand Jacobians at the q of the last :meth:`poses_at` (no second FK pass)."""
+        pin.computeJointJacobians(self.model, self.data)
+        return self._frame_jacobians()
 
     def gravity(self, q: Vector) -> Vector:
-        """g(q) of eq. 26: joint torques that hold the arms still against gravity, N·m."""
-        return pin.computeGeneralizedGravity(self.model, self.data, q).copy()
+        """g(q) of eq. 26: joint torques that hold the arms still against gravity, N·m.
+
+        Memoized for the last q (read-only array).
+        """
+        g = self._memo_get(q, "gravity")
+        if g is None:
+            g = pin.computeGeneralizedGravity(self.model, self.data, q).copy()
+            g.flags.writeable = False
+            self._memo["gravity"] = g
+        return g  # type: ignore[return-value]
 
 
 # -- eq. 23-24: hands midpoint and errors to the reference ------------------------------------
