@@ -131,9 +131,11 @@ class MpcService:
                     self._last_done = tick - 1
                     self._states.clear()
                     self.mpc = self._controller(self.svc.scenario)
+                # Real time: a tick's states are due within the tick; lockstep waits longer.
+                wait = self.svc.scenario.model.T / 2 if clock.mode == "realtime" else timeout
                 self._cond.wait_for(
                     lambda t=tick, c=clock: self._ready(t, c.sensing) or not self.svc.running,
-                    timeout,
+                    wait,
                 )
                 states = dict(self._states)
                 footsteps = {i: list(v) for i, v in self._footsteps.items()}

@@ -8,7 +8,8 @@ message of tick k it runs :class:`~services.robot_agent.agent.RobotAgent` and pu
 this order on one session, ``…/footsteps``, ``…/arm_cmd`` and ``…/state`` of tick k.
 
 Determinism in lockstep: tick k uses the partner's state of tick k − 1 (or later), waiting
-for it up to ``sim.lockstep_timeout_s / 2`` while the partner's liveliness token is up. A
+for it up to ``sim.lockstep_timeout_s / 2`` while the partner's liveliness token is up. In
+real time (the clock says so) it takes the partner's latest state and never waits. A
 partner whose token is gone, or who stays silent, is treated as absent: the agent stops
 walking at the next landing, holds its arms and says why in its state's ``reason``.
 ``<root>/cmd/stop`` and ``…/resume`` stop and resume walking.
@@ -46,6 +47,7 @@ class AgentService:
         self.arm_pub = svc.publisher(keys.arm_cmd(robot), m.ArmCmd)
         self.state_pub = svc.publisher(keys.state(robot), m.RobotState)
         self._partner_sensing: dict[int, bool] = {}
+        self._realtime = False
         svc.subscribe(keys.clock, m.Clock, self.on_clock)
         svc.subscribe(keys.sensors(robot), m.Sensors, self.on_sensors)
         svc.subscribe(keys.state(self.partner), m.RobotState, self.on_partner)
@@ -58,6 +60,7 @@ class AgentService:
 
     def on_clock(self, _key: str, clock: m.Clock) -> None:
         with self._cond:
+            self._realtime = clock.mode == "realtime"
             self._partner_sensing[clock.header.tick] = clock.sensing[self.partner - 1]
             self._partner_sensing.pop(clock.header.tick - 3, None)
 
@@ -96,6 +99,8 @@ class AgentService:
     def _partner_ready(self, tick: int) -> bool:
         """Partner's state of tick − 1 is in, or none will come (gone, or its sensors dropped)."""
         p = self._partner_state
+        if self._realtime:
+            return True  # real time: the partner's latest state, never a wait
         if not self._partner_alive or tick == 0 or not self._partner_sensing.get(tick - 1, True):
             return True
         return p is not None and p.header.tick >= tick - 1
