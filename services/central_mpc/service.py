@@ -43,7 +43,7 @@ class MpcService:
         self._alive = {1: False, 2: False}
         self._last_done = -1
         self._done_clock: m.Clock | None = None
-        self._standing: tuple[ComCommand, ComCommand] | None = None
+        self._held: tuple[ComCommand, ComCommand] | None = None
         self._stop_reason = ""
         self._user_stop = False
         self._rebuild = False
@@ -169,7 +169,7 @@ class MpcService:
             out = self.mpc.step(
                 s1.com, s2.com, footsteps[1], footsteps[2], mass, stamp, s1.com_vel, s2.com_vel
             )
-            self._standing = None
+            self._held = None
             if out.plan.safe_stop:
                 reason = f"solver failed on tick {tick}: {out.plan.status}"
             else:
@@ -196,33 +196,43 @@ class MpcService:
                 return f"robot {i} silent for {silent} ticks"
         return None
 
-    def _stand(self, stamp: float, tick: int, states: dict[int, m.RobotState]) -> None:
-        """Hold both CoMs where they were when standing began: no footsteps to walk.
+    def _hold(
+        self, stamp: float, tick: int, states: dict[int, m.RobotState], safe_stop: bool
+    ) -> bool:
+        """Hold both CoMs where they were when the hold began; False if nothing is known yet.
 
-        The hold point is latched: re-reading it from the (drifting) odometry every tick
-        would make the robots chase their own estimate.
+        The hold point is latched until control resumes: re-reading it from the (drifting)
+        odometry every tick would make the robots chase their own estimate.
         """
-        if self._standing is None:
+        if self._held is None or self._held[0].safe_stop != safe_stop:
+            com = {i: states[i].com[:2] if i in states else None for i in (1, 2)}
+            try:
+                held = self.mpc.hold(None, com[1], com[2])
+            except ValueError:
+                return False
+            self._held = tuple(replace(c, safe_stop=safe_stop) for c in held)  # type: ignore[assignment]
             self.mpc.reset()
-            held = self.mpc.hold(None, states[1].com[:2], states[2].com[:2])
-            self._standing = tuple(replace(c, safe_stop=False) for c in held)  # type: ignore[assignment]
-        assert self._standing is not None
-        self._publish(stamp, tick, self._standing)
+        assert self._held is not None
+        self._publish(stamp, tick, self._held)
+        return True
+
+    def _stand(self, stamp: float, tick: int, states: dict[int, m.RobotState]) -> None:
+        """No footsteps to walk (no plan yet, or the plan is done): stand still."""
+        self._hold(stamp, tick, states, safe_stop=False)
 
     def _safe_stop(
         self, stamp: float, tick: int, states: dict[int, m.RobotState], reason: str
     ) -> None:
-        com = {i: states[i].com[:2] if i in states else None for i in (1, 2)}
-        try:
-            commands = self.mpc.hold(None, com[1], com[2])
-        except ValueError:
-            return  # nothing known yet: nothing to hold
-        self._publish(stamp, tick, commands)
+        """Hold with ``safe_stop`` set; say why once per episode (a user stop is no error)."""
+        if not self._hold(stamp, tick, states, safe_stop=True):
+            return
         self.svc.counters["safe_stop_ticks"] += 1
         if reason != self._stop_reason:
             self._stop_reason = reason
-            self.svc.reject(self._culprit(reason), b"", f"safe stop: {reason}")
-        self.mpc.reset()
+            if reason == "stop command":
+                self.svc.log.info("holding", reason=reason)
+            else:
+                self.svc.reject(self._culprit(reason), b"", f"safe stop: {reason}")
 
     def _culprit(self, reason: str) -> str:
         """The key whose input caused a safe stop (the plan key for a solver failure)."""
