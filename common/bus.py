@@ -89,6 +89,22 @@ class TypedPublisher(Generic[M]):
         self._publisher.undeclare()
 
 
+class Latest(Generic[M]):
+    """See :meth:`Bus.latest`: ``get()`` is the newest valid message so far, or None."""
+
+    def __init__(self, subscriber: zenoh.Subscriber, kind: type[M]) -> None:
+        self._subscriber = subscriber
+        self._kind = kind
+        self._last: M | None = None
+
+    def get(self) -> M | None:
+        sample = self._subscriber.try_recv()
+        if sample is not None:
+            with contextlib.suppress(m.DecodeError):  # keep the last valid one
+                self._last = m.decode(sample.payload.to_bytes(), self._kind)
+        return self._last
+
+
 @dataclass
 class Bus:
     """A Zenoh session with tandem's typed helpers. Use as a context manager."""
@@ -157,6 +173,16 @@ class Bus:
         sub = self.session.declare_subscriber(key, _direct(on_sample) if direct else on_sample)
         self._declared.append(sub)
         return sub
+
+    def latest(self, key: str, kind: type[M]) -> Latest[M]:
+        """The most recent message on ``key``, kept by zenoh (no Python code per message).
+
+        For readers that only want the current value now and then (progress displays, a
+        planner's start pose): a ring buffer of one in zenoh's own threads.
+        """
+        sub = self.session.declare_subscriber(key, zenoh.handlers.RingChannel(1))
+        self._declared.append(sub)
+        return Latest(sub, kind)
 
     # -- queries -----------------------------------------------------------------------------
 

@@ -117,7 +117,6 @@ class Deployment:
         ]
         self.mcap: Path | None = None
         self.dead: Child | None = None
-        self._progress: dict[str, object] = {}
         self._goal_reached_at: float | None = None
 
     def _goal(self) -> tuple[float, float, float] | None:
@@ -239,23 +238,12 @@ class Deployment:
     def _watch(self, bus: Bus) -> None:
         """Keep the latest truth and states for the progress line and --exit-on-goal."""
         keys = bus.keys
-        bus.subscribe(
-            keys.truth,
-            m.Truth,
-            lambda _k, t: self._progress.__setitem__("truth", t),
-            lambda *a: None,
-        )
-        for i in (1, 2):
-            bus.subscribe(
-                keys.state(i),
-                m.RobotState,
-                lambda _k, s: self._progress.__setitem__(f"state{s.robot}", s),
-                lambda *a: None,
-            )
+        self._truth = bus.latest(keys.truth, m.Truth)
+        self._states = {i: bus.latest(keys.state(i), m.RobotState) for i in (1, 2)}
 
     def _goal_error(self) -> tuple[float, float] | None:
-        truth = self._progress.get("truth")
-        if self.goal is None or not isinstance(truth, m.Truth):
+        truth = self._truth.get()
+        if self.goal is None or truth is None:
             return None
         x, y, yaw = truth.table
         return math.hypot(x - self.goal[0], y - self.goal[1]), abs(wrap_angle(yaw - self.goal[2]))
@@ -283,10 +271,10 @@ class Deployment:
 
     def _at_rest(self, error: tuple[float, float], tol_xy: float, tol_yaw: float) -> bool:
         """Within the goal tolerance with both agents done walking, for 1 s of sim time."""
-        truth = self._progress["truth"]
-        assert isinstance(truth, m.Truth)
-        states = [self._progress.get(f"state{i}") for i in (1, 2)]
-        resting = all(isinstance(s, m.RobotState) and not s.walking for s in states)
+        truth = self._truth.get()
+        assert truth is not None
+        states = [self._states[i].get() for i in (1, 2)]
+        resting = all(s is not None and not s.walking for s in states)
         if error[0] <= tol_xy and error[1] <= tol_yaw and resting:
             if self._goal_reached_at is None:
                 self._goal_reached_at = truth.header.stamp
@@ -295,11 +283,11 @@ class Deployment:
         return False
 
     def _print_progress(self, error: tuple[float, float] | None) -> None:
-        truth = self._progress.get("truth")
-        if not isinstance(truth, m.Truth):
+        truth = self._truth.get()
+        if truth is None:
             return
-        states = [self._progress.get(f"state{i}") for i in (1, 2)]
-        fsm = "/".join(str(s.fsm_state) if isinstance(s, m.RobotState) else "-" for s in states)
+        states = [self._states[i].get() for i in (1, 2)]
+        fsm = "/".join("-" if s is None else str(s.fsm_state) for s in states)
         dist = "" if error is None else f"  to goal {error[0]:.2f} m {math.degrees(error[1]):.0f}°"
         self.console.line(
             "launcher",
