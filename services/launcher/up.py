@@ -176,13 +176,19 @@ class Deployment:
                 raise ChildDied(child)
 
     def stop_all(self) -> None:
-        """SIGINT to every service (router last), then wait; SIGKILL stragglers."""
-        for child in reversed(self.children[1:]):
-            self._signal(child, signal.SIGINT)
-        for child in reversed(self.children[1:]):
-            self._wait(child, 30.0)
-        self._signal(self.children[0], signal.SIGINT)
-        self._wait(self.children[0], 10.0)
+        """SIGINT in stages, waiting for each; SIGKILL stragglers.
+
+        The simulator first (no more ticks, so nobody mistakes the others' exit for a
+        fault), then the controllers and the planner, then the recorder (it has seen
+        everything), the router last.
+        """
+        simulator, router, recorder = self.children[-1], self.children[0], self.children[1]
+        stages = [[simulator], self.children[2:-1], [recorder], [router]]
+        for stage in stages:
+            for child in stage:
+                self._signal(child, signal.SIGINT)
+            for child in stage:
+                self._wait(child, 30.0)
 
     def _signal(self, child: Child, sig: int) -> None:
         child.stopping = True
