@@ -175,6 +175,10 @@ class FsmConfig(Section, kw_only=True):
     """Step length factor for the robot that slows down."""
     start_delay: float = 0.5
     """Footsteps start this long after the planner message stamp (same tick for both agents), s."""
+    plan_apply_delay: float = 0.25
+    """A received plan takes effect at its stamp plus this, s (< start_delay): both agents,
+    and so the MPC, switch to it on the same tick whatever the delivery delay (lockstep
+    determinism). A plan that arrives later takes effect at once."""
     partner_timeout_ticks: int = 3
     """The partner's state older than this many ticks counts as silent: stop and hold."""
     publish_horizon: float = 3.0

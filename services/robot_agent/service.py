@@ -48,6 +48,7 @@ class AgentService:
         self.state_pub = svc.publisher(keys.state(robot), m.RobotState)
         self._partner_sensing: dict[int, bool] = {}
         self._realtime = False
+        self._pending_plan: tuple[list[m.Footstep], float] | None = None
         svc.subscribe(keys.clock, m.Clock, self.on_clock)
         svc.subscribe(keys.sensors(robot), m.Sensors, self.on_sensors)
         svc.subscribe(keys.state(self.partner), m.RobotState, self.on_partner)
@@ -87,8 +88,17 @@ class AgentService:
     def on_plan(self, _key: str, plan: m.PlannerFootsteps) -> None:
         mine = next(r for r in plan.robots if r.robot == self.robot)
         with self._cond:
-            self.agent.set_footsteps(mine.steps, plan.header.stamp)
+            self._pending_plan = (mine.steps, plan.header.stamp)  # applied in run()
         self.svc.log.info("footsteps received", steps=len(mine.steps), stamp=plan.header.stamp)
+
+    def _apply_plan(self, stamp: float) -> None:
+        """Take a received plan on the tick its stamp + ``fsm.plan_apply_delay`` says."""
+        if self._pending_plan is None:
+            return
+        steps, plan_stamp = self._pending_plan
+        if stamp + 1e-9 >= plan_stamp + self.svc.scenario.fsm.plan_apply_delay:
+            self.agent.set_footsteps(steps, plan_stamp)
+            self._pending_plan = None
 
     def on_param(self, _name: str, _value: object) -> None:
         with self._cond:
@@ -124,6 +134,7 @@ class AgentService:
                 partner = self._partner_state if self._partner_alive else None
                 self._last_done = tick
                 self._done_msg = sensors
+                self._apply_plan(sensors.header.stamp)
                 out = self.agent.step(sensors, partner)
             stamp = sensors.header.stamp
             self.svc.set_time(stamp, tick)
