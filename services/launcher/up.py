@@ -64,9 +64,8 @@ class Child:
 class Console:
     """Prefixed, coloured lines from every process (colour only on a terminal)."""
 
-    def __init__(self, quiet: bool = False) -> None:
+    def __init__(self) -> None:
         self.colour = sys.stdout.isatty() and os.environ.get("NO_COLOR") is None
-        self.quiet = quiet
         self._lock = threading.Lock()
 
     def line(self, name: str, text: str) -> None:
@@ -209,14 +208,12 @@ class Deployment:
 
     # -- the run -----------------------------------------------------------------------------
 
-    def up(self, bus_factory: type[Bus] = Bus) -> int:
+    def up(self) -> int:
         say = lambda text: self.console.line("launcher", text)  # noqa: E731
         self.start(self.children[0])
         self._wait_port(15.0)
         say(f"router up at {self.endpoint}, key root {self.root!r}")
-        with bus_factory(
-            BusConfig(connect=(self.endpoint,), root=self.root), sender="launcher"
-        ) as bus:
+        with Bus(BusConfig(connect=(self.endpoint,), root=self.root), sender="launcher") as bus:
             self._watch(bus)
             for child in self.children[1:]:
                 self.start(child)
