@@ -4,10 +4,11 @@
 the far corner, 2.5 cm cells and 16 headings (the defaults). Map/lattice construction is
 timed separately from planning (the service builds it once per scenario).
 
-Modes: optimal A* (heuristic weight 1) and weighted A* (w = 1.1 and 1.5: cost within 10 %
-and 50 % of the optimum). Peer, measured in the same run on the same maps: the same search with a
-2-D-only heuristic (the obstacle-aware distance term without the heading term); with
-``--dijkstra`` also plain Dijkstra (zero heuristic) on the first map.
+Modes: the planner's default (``planner.heuristic_weight`` of the default scenario), optimal
+A* (weight 1) and weighted A* (w = 1.1, 1.2, 1.5: cost within 10, 20, 50 % of the optimum).
+Peers, measured in the same run on the same maps: the same search with a 2-D-only heuristic
+(the obstacle-aware distance term without the heading term), the optimal search against the
+default one, and with ``--dijkstra`` plain Dijkstra (zero heuristic) on the first map.
 
     python -m benchmarks.bench_planner [--quick] [--maps N] [--seed S] [--dijkstra]
 """
@@ -62,13 +63,16 @@ def _pct(values: list[float], q: float) -> float:
 
 
 MODES = (
-    # (label, heuristic, weight)
+    # (label, heuristic, weight); weight None = the scenario's planner.heuristic_weight
+    ("default A* (planner.heuristic_weight)", "full", None),
+    ("peer: default weight, 2-D only", "distance", None),
     ("A* optimal (w=1), 2-D+heading", "full", 1.0),
     ("peer: A* optimal, 2-D only", "distance", 1.0),
     ("A* w=1.1 (cost <= 1.1 opt)", "full", 1.1),
-    ("peer: A* w=1.1, 2-D only", "distance", 1.1),
+    ("A* w=1.2 (cost <= 1.2 opt)", "full", 1.2),
     ("A* w=1.5 (cost <= 1.5 opt)", "full", 1.5),
 )
+OPTIMAL = MODES[2][0]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -108,18 +112,19 @@ def main(argv: list[str] | None = None) -> int:
             t0 = time.perf_counter()
             res = planner.plan(START, GOAL, heuristic="zero")
             dt = time.perf_counter() - t0
-            opt = costs[MODES[0][0]][0]
+            opt = costs[OPTIMAL][0]
             print(
                 f"plain Dijkstra (zero heuristic), map 0: {dt * 1e3:.0f} ms, "
                 f"{res.expansions} expansions, cost {res.cost_s:.2f} s (A*: {opt:.2f} s); "
-                f"ratio Dijkstra/A* time x{dt / times[MODES[0][0]][0]:.1f}"
+                f"ratio Dijkstra/A* time x{dt / times[OPTIMAL][0]:.1f}"
             )
 
     print(
         f"{maps} maps x {reps} plans per mode; 10 x 10 m, 30 obstacles, start {START[:2]} -> "
         f"goal {GOAL[:2]}; {sc.planner.resolution} m cells ({planner.map.nx} x "
         f"{planner.map.ny}), {sc.planner.headings} headings, "
-        f"{len(planner.lattice.primitives)} primitives"
+        f"{len(planner.lattice.primitives)} primitives; "
+        f"default planner.heuristic_weight = {sc.planner.heuristic_weight}"
     )
     print(
         f"build (map + lattice + coarse graph), once per scenario: p50 "
@@ -128,21 +133,21 @@ def main(argv: list[str] | None = None) -> int:
     for label, _, _ in MODES:
         if times[label]:
             print(
-                f"{label:32s} plan p50 {_pct(times[label], 50) * 1e3:7.1f} ms  "
+                f"{label:38s} plan p50 {_pct(times[label], 50) * 1e3:7.1f} ms  "
                 f"p99 {_pct(times[label], 99) * 1e3:7.1f} ms  expansions p50 "
                 f"{statistics.median(exps[label]):7.0f}  max {max(exps[label]):7d}  "
                 f"cost p50 {statistics.median(costs[label]):6.1f} s"
             )
-    for (a, _, _), (b, _, _) in ((MODES[0], MODES[1]), (MODES[2], MODES[3])):
+    for a, b in ((MODES[0][0], MODES[1][0]), (MODES[2][0], MODES[3][0]), (OPTIMAL, MODES[0][0])):
         if times[a] and times[b]:
             print(
-                f"ratio [{b}] / [{a}]: time p50 x{_pct(times[b], 50) / _pct(times[a], 50):.2f},"
-                f" expansions p50 x{statistics.median(exps[b]) / statistics.median(exps[a]):.2f}"
+                f"ratio [{b}] / [{a}]: time p50 x{_pct(times[b], 50) / _pct(times[a], 50):.3f},"
+                f" expansions p50 x{statistics.median(exps[b]) / statistics.median(exps[a]):.3f}"
             )
-    for k in (2, 4):
-        if costs[MODES[0][0]] and costs[MODES[k][0]]:
-            excess = max(w / o for w, o in zip(costs[MODES[k][0]], costs[MODES[0][0]], strict=True))
-            print(f"[{MODES[k][0]}] cost / optimal cost: max x{excess:.3f}")
+    for label, _, weight in MODES:
+        if weight != 1.0 and costs[OPTIMAL] and costs[label] and label[:4] != "peer":
+            excess = max(w / o for w, o in zip(costs[label], costs[OPTIMAL], strict=True))
+            print(f"[{label}] cost / optimal cost: max x{excess:.3f}")
     print(f"failures {failures}")
     return 0 if failures == 0 else 1
 

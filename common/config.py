@@ -152,8 +152,10 @@ class PlannerConfig(Section, kw_only=True):
     """Spacing of the densified output path, m (headings every ≤ 0.05 rad)."""
     max_expansions: int = 2_000_000
     """Search budget: give up (no path) after this many expansions."""
-    heuristic_weight: float = 1.0
-    """A* weight w on the heuristic: 1 = optimal; w > 1 is faster with cost ≤ w × optimum."""
+    heuristic_weight: float = 1.2
+    """A* weight w on the (admissible) heuristic: the path costs at most w × the optimum.
+    1 = optimal A*; the default 1.2 is ≈ 50× faster on a 10 × 10 m map at ≤ 2.8 % measured
+    excess (docs/benchmarks.md, planner)."""
 
 
 class FsmConfig(Section, kw_only=True):

@@ -128,7 +128,7 @@ def test_astar_cost_equals_brute_force_dijkstra_on_small_maps(world):
     sc = _scenario(world)
     planner = Planner(sc)
     start, goal = _pose(world.start), _pose(world.goal)
-    res = planner.plan(start, goal)
+    res = planner.plan(start, goal, weight=1.0)
     reference = _brute_force_cost(planner, start, goal)
     assert res.cost_s == pytest.approx(reference, rel=1e-9)
     # The built-in zero-heuristic mode is the same Dijkstra, with more expansions.
@@ -138,10 +138,15 @@ def test_astar_cost_equals_brute_force_dijkstra_on_small_maps(world):
 
 
 def test_weighted_astar_cost_is_within_its_bound(default_plan):
-    sc, planner, res = default_plan
-    fast = planner.plan(_pose(sc.world.start), _pose(sc.world.goal), weight=1.5)
-    assert res.cost_s - 1e-9 <= fast.cost_s <= 1.5 * res.cost_s
-    assert fast.expansions < res.expansions
+    sc, planner, default = default_plan
+    start, goal = _pose(sc.world.start), _pose(sc.world.goal)
+    optimal = planner.plan(start, goal, weight=1.0)
+    w = sc.planner.heuristic_weight
+    assert w > 1.0  # the service's default trades a bounded excess for speed
+    assert optimal.cost_s - 1e-9 <= default.cost_s <= w * optimal.cost_s
+    fast = planner.plan(start, goal, weight=1.5)
+    assert optimal.cost_s - 1e-9 <= fast.cost_s <= 1.5 * optimal.cost_s
+    assert fast.expansions < optimal.expansions
 
 
 def test_narrow_corridor_forces_sidestep_then_turn_and_is_found():

@@ -18,11 +18,12 @@ costs at least its distance over the fastest speed and its rotation over the tur
 
 from __future__ import annotations
 
-import heapq
 import math
 
 import numpy as np
 import numpy.typing as npt
+from scipy import ndimage, sparse
+from scipy.sparse import csgraph
 
 from common.world_map import WorldMap
 
@@ -39,13 +40,8 @@ def disc_free_cells(world_map: WorldMap, radius: float) -> npt.NDArray[np.bool_]
     d = np.arange(-k, k + 1)
     gx, gy = np.meshgrid(d, d)
     mask = np.hypot(gx, gy) * res <= r
-    occ = world_map.occupancy
-    ny, nx = occ.shape
-    padded = np.ones((ny + 2 * k, nx + 2 * k), dtype=bool)
-    padded[k : k + ny, k : k + nx] = occ
-    blocked = np.zeros_like(occ)
-    for dx, dy in zip(gx[mask].tolist(), gy[mask].tolist(), strict=True):
-        blocked |= padded[k + dy : k + dy + ny, k + dx : k + dx + nx]
+    # Outside the map counts as occupied (border_value), as in the planner's padded grid.
+    blocked = ndimage.binary_dilation(world_map.occupancy, structure=mask, border_value=1)
     return ~blocked
 
 
@@ -82,16 +78,29 @@ class DistanceMap:
                 steps.append((2 * sx, sy, ((sx, 0), (sx, sy))))
                 steps.append((sx, 2 * sy, ((0, sy), (sx, sy))))
         cf = self.coarse_free
-        self.adjacency: list[list[tuple[int, float]]] = [[] for _ in range(cnx * cny)]
-        for cy, cx in zip(*np.nonzero(cf), strict=True):
-            out = self.adjacency[cy * cnx + cx]
-            for sx, sy, via in steps:
-                x, y = cx + sx, cy + sy
-                if not (0 <= x < cnx and 0 <= y < cny) or not cf[y, x]:
-                    continue
-                if via and not any(cf[cy + vy, cx + vx] for vx, vy in via):
-                    continue
-                out.append((int(y * cnx + x), cr * math.hypot(sx, sy)))
+        # Pad with blocked cells so every step's source and target slices stay in bounds.
+        pf = np.zeros((cny + 4, cnx + 4), dtype=bool)
+        pf[2:-2, 2:-2] = cf
+
+        def free_at(sx: int, sy: int) -> npt.NDArray[np.bool_]:
+            """Free-ness of cell (cx + sx, cy + sy) for every coarse cell (cy, cx)."""
+            return pf[2 + sy : 2 + sy + cny, 2 + sx : 2 + sx + cnx]
+
+        index = np.arange(cnx * cny).reshape(cny, cnx)
+        rows, cols, weights = [], [], []
+        for sx, sy, via in steps:
+            ok = cf & free_at(sx, sy)
+            if via:
+                ok &= np.logical_or.reduce([free_at(vx, vy) for vx, vy in via])
+            src = index[ok]
+            rows.append(src)
+            cols.append(src + sy * cnx + sx)
+            weights.append(np.full(src.size, cr * math.hypot(sx, sy)))
+        n = cnx * cny
+        self.graph = sparse.csr_array(
+            (np.concatenate(weights), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n)
+        )
+        """Directed coarse graph (edge weights in m), searched by scipy's Dijkstra."""
 
     def coarse_cell(self, x: float, y: float) -> tuple[int, int]:
         """Coarse cell (jx, jy) holding the fine cell nearest to a world point."""
@@ -105,24 +114,9 @@ class DistanceMap:
 
     def distances(self, gx: float, gy: float) -> npt.NDArray[np.float64]:
         """Grid distance (cny, cnx) from the goal's coarse cell centre, m (inf: unreachable)."""
-        cnx = self.cnx
-        dist = [math.inf] * (cnx * self.cny)
         jx, jy = self.coarse_cell(gx, gy)
-        src = jy * cnx + jx
-        dist[src] = 0.0
-        heap = [(0.0, src)]
-        adjacency = self.adjacency
-        pop, push = heapq.heappop, heapq.heappush
-        while heap:
-            d, c = pop(heap)
-            if d > dist[c]:
-                continue
-            for nc, w in adjacency[c]:
-                nd = d + w
-                if nd < dist[nc]:
-                    dist[nc] = nd
-                    push(heap, (nd, nc))
-        return np.array(dist).reshape(self.cny, cnx)
+        dist = csgraph.dijkstra(self.graph, directed=True, indices=jy * self.cnx + jx)
+        return dist.reshape(self.cny, self.cnx)
 
     def lower_bound(self, gx: float, gy: float, tolerance: float) -> npt.NDArray[np.float64]:
         """Per fine cell (ny, nx): a lower bound of the centre path length to the goal, m.

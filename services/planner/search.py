@@ -119,8 +119,7 @@ class Planner:
         res = self.map.resolution
         step = 0.5 * res
         poses = self._interpolate(a, b, step, yaw_step=step / 0.6)
-        fp = self.lattice.footprint
-        return not any(self.map.footprint_collides(fp, p) for p in poses)
+        return not self.map.sweep_collides(self.lattice.footprint, poses)
 
     def pose_free(self, pose: Pose) -> bool:
         return not self.map.footprint_collides(self.lattice.footprint, pose)
