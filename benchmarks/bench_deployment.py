@@ -8,7 +8,10 @@
 - **in-process**: :class:`services.launcher.composition.Composition` — the same world,
   agents, MPC and planner called in one process, same scenario, same N ticks.
 
-The ratio deployment / in-process is what the bus and the process split cost.
+The ratio deployment / in-process is what the bus and the process split cost. Between the
+same two ticks the benchmark also reads each process's CPU time (Linux ``/proc``) and prints
+it per tick: what the deployment costs the two cores, against the budget a rate implies
+(2 cores × T / rate).
 """
 
 from __future__ import annotations
@@ -42,8 +45,42 @@ def in_process(scenario: cfg.Scenario, ticks: int) -> float:
     return ticks * scenario.model.T / (time.perf_counter() - t0)
 
 
-def deployment(ticks: int) -> tuple[float, float]:
-    """Simulated s per wall s of ``tandem up``, and its start-up time (s)."""
+def _cpu_seconds(root_pid: int) -> dict[str, float]:
+    """CPU time (user + system, s) of every descendant of ``root_pid`` and of itself, by name
+    (the module after ``-m``, or the program)."""
+    parent: dict[int, int] = {}
+    cpu: dict[int, float] = {}
+    tick_hz = os.sysconf("SC_CLK_TCK")
+    for entry in os.listdir("/proc"):
+        if not entry.isdigit():
+            continue
+        try:
+            with open(f"/proc/{entry}/stat") as f:
+                fields = f.read().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        parent[int(entry)] = int(fields[1])
+        cpu[int(entry)] = (int(fields[11]) + int(fields[12])) / tick_hz
+    out: dict[str, float] = {}
+    todo = [root_pid]
+    while todo:
+        pid = todo.pop()
+        todo += [child for child, ppid in parent.items() if ppid == pid]
+        try:
+            with open(f"/proc/{pid}/cmdline", "rb") as f:
+                argv = f.read().decode().split("\0")
+        except OSError:
+            continue
+        name = argv[argv.index("-m") + 1] if "-m" in argv else os.path.basename(argv[0])
+        if "--robot" in argv:
+            name += f" {argv[argv.index('--robot') + 1]}"
+        out[name] = out.get(name, 0.0) + cpu.get(pid, 0.0)
+    return out
+
+
+def deployment(ticks: int) -> tuple[float, float, dict[str, float]]:
+    """Simulated s per wall s of ``tandem up``, its start-up time (s) and the CPU time per
+    tick of each of its processes (s), between the first tick and tick N."""
     port = free_port()
     endpoint = f"tcp/127.0.0.1:{port}"
     root = f"bench{uuid.uuid4().hex[:6]}"
@@ -67,12 +104,14 @@ def deployment(ticks: int) -> tuple[float, float]:
         env={**os.environ},
     )
     seen: dict[int, float] = {}
+    cpu: dict[int, dict[str, float]] = {}
     done = threading.Event()
 
     def on_truth(_key: str, truth: m.Truth) -> None:
         tick = truth.header.tick
         if tick in (1, ticks):
             seen[tick] = time.perf_counter()
+            cpu[tick] = _cpu_seconds(proc.pid)
         if tick >= ticks:
             done.set()
 
@@ -93,7 +132,10 @@ def deployment(ticks: int) -> tuple[float, float]:
         proc.send_signal(signal.SIGINT)
         proc.wait(120)
     rate = (ticks - 1) / 60.0 / (seen[ticks] - seen[1])
-    return rate, seen[1] - t_launch
+    per_tick = {
+        name: (cpu[ticks][name] - cpu[1].get(name, 0.0)) / (ticks - 1) for name in cpu[ticks]
+    }
+    return rate, seen[1] - t_launch, per_tick
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -105,8 +147,9 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     ticks = 600 if args.quick else args.ticks
     scenario = cfg.load_scenario()
-    bus_rate, startup = deployment(ticks)
+    bus_rate, startup, cpu = deployment(ticks)
     local_rate = in_process(scenario, ticks)
+    T = scenario.model.T
     print(machine_summary())
     print(f"default scenario, lockstep, {ticks} ticks ({ticks / 60:.0f} s of sim time)")
     print(
@@ -115,6 +158,16 @@ def main(argv: list[str] | None = None) -> int:
     )
     print(f"  in-process composition (no bus):            {local_rate:6.2f} sim s / wall s")
     print(f"  ratio deployment / in-process: {bus_rate / local_rate:.2f}")
+    cores = os.cpu_count() or 1
+    print(f"  CPU per tick of each process (deployment, {cores} cores):")
+    for name, seconds in sorted(cpu.items(), key=lambda kv: -kv[1]):
+        print(f"    {name:24s} {seconds * 1e3:6.2f} ms")
+    total = sum(cpu.values())
+    print(
+        f"    {'total':24s} {total * 1e3:6.2f} ms  -> at most {cores * T / total:.1f} sim s / "
+        f"wall s on {cores} cores even with perfect overlap"
+    )
+    print(f"  CPU budget per tick at 5x real time on {cores} cores: {cores * T / 5 * 1e3:.2f} ms")
     return 0
 
 

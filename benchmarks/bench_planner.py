@@ -23,6 +23,7 @@ import time
 import msgspec
 import numpy as np
 
+from benchmarks.machine import machine_summary
 from common.config import Box, Cylinder, Scenario, WorldConfig, load_scenario
 from services.planner.errors import PlanningError
 from services.planner.search import Planner
@@ -119,6 +120,7 @@ def main(argv: list[str] | None = None) -> int:
                 f"ratio Dijkstra/A* time x{dt / times[OPTIMAL][0]:.1f}"
             )
 
+    print(machine_summary())
     print(
         f"{maps} maps x {reps} plans per mode; 10 x 10 m, 30 obstacles, start {START[:2]} -> "
         f"goal {GOAL[:2]}; {sc.planner.resolution} m cells ({planner.map.nx} x "

@@ -185,6 +185,9 @@ class FsmConfig(Section, kw_only=True):
     """The partner's state older than this many ticks counts as silent: stop and hold."""
     publish_horizon: float = 3.0
     """Publish the footsteps starting within this time ahead, s (≥ the MPC horizon N·T)."""
+    footsteps_republish_s: float = 1.0
+    """Footsteps go out when they change, and unchanged at least this often, s (for a
+    service that (re)joins mid-run)."""
 
 
 class ArmConfig(Section, kw_only=True):

@@ -15,11 +15,17 @@ change one that :data:`common.config.RUNTIME_PARAMS` lists as writable). Every r
 input is answered on ``<root>/<name>/error`` with the key and the reason, and logged; the
 service keeps running. SIGINT/SIGTERM set :attr:`Service.stop_event`; :meth:`close`
 (also on ``with`` exit) undeclares everything after in-flight handlers have returned.
+
+A service off the control loop (the recorder, the planner) is made with ``background=True``:
+it lowers its own CPU priority (:data:`BACKGROUND_NICENESS`) before any of its threads exist,
+so on a machine with few cores the simulator, the agents and the MPC run first and it catches
+up in between (its inputs are buffered).
 """
 
 from __future__ import annotations
 
 import collections
+import os
 import signal
 import threading
 import time
@@ -36,6 +42,9 @@ from common.logs import get_logger
 
 M = TypeVar("M", bound=m.Message)
 
+BACKGROUND_NICENESS = 10
+"""Niceness a background service adds to its own (Linux: every thread it creates later)."""
+
 
 class Service:
     """The runtime of one tandem process."""
@@ -48,7 +57,11 @@ class Service:
         kind: str | None = None,
         bus_config: BusConfig | None = None,
         on_param: Callable[[str, object], None] | None = None,
+        background: bool = False,
     ) -> None:
+        if background:
+            # Before the zenoh session: its threads inherit the niceness of this one.
+            os.nice(BACKGROUND_NICENESS)
         self.name = name
         self.kind = kind or name.split(".")[0]
         self.scenario = scenario

@@ -13,17 +13,15 @@ import re
 import signal
 import subprocess
 import sys
-import uuid
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import pytest
 
 from common import config as cfg
 from common import messages as m
-from common.net import free_port, port_open
 from services.recorder.analysis import RunReport, analyse
-from tests.conftest import ROOT, ZENOH_CLI, wait_for
+from tests.conftest import ROOT, wait_for
+from tests.deployment import Launched
 
 pytestmark = pytest.mark.slow
 SCENARIOS = ROOT / "scenarios"
@@ -47,86 +45,23 @@ EXPECTED_KEYS = (
 )
 
 
-@dataclass
-class Run:
-    """One ``tandem up`` in the background, with a live view of its truth."""
+class Run(Launched):
+    """``tandem up ARGS`` with a live view of its truth."""
 
-    tmp: Path
-    args: list[str]
-    endpoint: str = field(init=False)
-    root: str = field(init=False)
-    proc: subprocess.Popen = field(init=False)
-    truth: m.Truth | None = None
-
-    def __post_init__(self) -> None:
-        self.endpoint = f"tcp/127.0.0.1:{free_port()}"
-        self.root = f"e2e{uuid.uuid4().hex[:6]}"
-        self.log_path = self.tmp / "up.log"
-        self.proc = subprocess.Popen(
-            [
-                sys.executable,
-                "-m",
-                "services.launcher.up",
-                "--endpoint",
-                self.endpoint,
-                "--root",
-                self.root,
-                "--out",
-                str(self.tmp / "runs"),
-                "--quiet",
-                *self.args,
-            ],
-            cwd=ROOT,
-            stdout=open(self.log_path, "wb"),  # noqa: SIM115 — the process owns it
-            stderr=subprocess.STDOUT,
-            env={**os.environ, "NO_COLOR": "1"},
-        )
-        self._bus = None
+    def __init__(self, tmp: Path, args: list[str]) -> None:
+        super().__init__(tmp, args, prefix="e2e")
 
     def watch(self) -> None:
-        from common.bus import Bus, BusConfig
+        bus = self.connect()
+        self.keep(bus.keys.truth, m.Truth)
 
-        port = int(self.endpoint.rsplit(":", 1)[1])
-        wait_for(lambda: port_open(port), timeout=30, what="router")
-        self._bus = Bus(BusConfig(connect=(self.endpoint,), root=self.root), sender="e2e")
-        self._bus.subscribe(self._bus.keys.truth, m.Truth, self._on_truth, lambda *a: None)
-
-    def _on_truth(self, _key: str, truth: m.Truth) -> None:
-        self.truth = truth
+    @property
+    def truth(self) -> m.Truth | None:
+        return self.latest(self.key("sim/truth"))  # type: ignore[return-value]
 
     def sim_time(self) -> float:
-        return -1.0 if self.truth is None else self.truth.header.stamp
-
-    def zenoh(self, *args: str) -> None:
-        subprocess.run(
-            [ZENOH_CLI, "--mode", "client", "--connect", self.endpoint, *args],
-            check=True,
-            timeout=30,
-            capture_output=True,
-        )
-
-    def wait(self, timeout: float) -> int:
-        try:
-            return self.proc.wait(timeout)
-        finally:
-            if self.proc.poll() is None:
-                self.proc.send_signal(signal.SIGINT)
-                self.proc.wait(120)
-            if self._bus is not None:
-                self._bus.close()
-
-    def log(self) -> str:
-        return self.log_path.read_text(errors="replace")
-
-    def mcap(self) -> Path:
-        found = re.search(r"MCAP: (\S+)", self.log())
-        assert found, self.log()[-3000:]
-        return Path(found.group(1))
-
-    def pid_of(self, service: str) -> int:
-        found = re.search(rf"{re.escape(service)} is up \(pid (\d+)\)", self.log())
-        assert found, self.log()[-3000:]
-        return int(found.group(1))
+        truth = self.truth
+        return -1.0 if truth is None else truth.header.stamp
 
 
 def arm_range(scenario: cfg.Scenario) -> tuple[float, float]:

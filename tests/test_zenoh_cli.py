@@ -8,107 +8,40 @@ from __future__ import annotations
 
 import json
 import subprocess
-import sys
-import threading
 import time
-import uuid
 from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 
 from common import messages as m
-from common.net import free_port, port_open
-from tests.conftest import ROOT, ZENOH_CLI, wait_for
+from tests.conftest import ZENOH_CLI, wait_for
+from tests.deployment import Launched
 
 SERVICES = ("recorder", "planner", "central_mpc", "robot_agent.1", "robot_agent.2", "simulator")
 
 
-class Deployment:
+class Deployment(Launched):
+    """``tandem up --no-goal``, waiting for goals from the CLI."""
+
     def __init__(self, tmp: Path) -> None:
-        self.endpoint = f"tcp/127.0.0.1:{free_port()}"
-        self.root = f"cli{uuid.uuid4().hex[:6]}"
-        self.log = tmp / "up.log"
-        self.out = tmp / "runs"
-        self.proc = subprocess.Popen(
-            [
-                sys.executable,
-                "-m",
-                "services.launcher.up",
-                "--endpoint",
-                self.endpoint,
-                "--root",
-                self.root,
-                "--out",
-                str(self.out),
-                "--no-goal",
-                "--quiet",
-            ],
-            cwd=ROOT,
-            stdout=open(self.log, "wb"),  # noqa: SIM115 — the process owns it
-            stderr=subprocess.STDOUT,
-        )
-        self.latest: dict[str, m.Message] = {}
-        self.lock = threading.Lock()
-
-    def connect(self) -> None:
-        from common.bus import Bus, BusConfig
-
-        port = int(self.endpoint.rsplit(":", 1)[1])
-        wait_for(
-            lambda: port_open(port) or self.proc.poll() is not None, timeout=30, what="the router"
-        )
-        self.bus = Bus(BusConfig(connect=(self.endpoint,), root=self.root), sender="cli-test")
-        keys = self.bus.keys
-        for i in (1, 2):
-            self._keep(keys.state(i), m.RobotState)
-        self._keep(keys.truth, m.Truth)
-        self._keep(keys.planner_path, m.Path)
-
-    def _keep(self, key: str, kind: type[m.Message]) -> None:
-        def store(k: str, msg: m.Message) -> None:
-            with self.lock:
-                self.latest[k] = msg
-
-        self.bus.subscribe(key, kind, store, lambda *a: None)
-
-    def get(self, key: str) -> m.Message | None:
-        with self.lock:
-            return self.latest.get(key)
-
-    def zenoh(self, *args: str, timeout: float = 20.0) -> subprocess.CompletedProcess:
-        result = subprocess.run(
-            [ZENOH_CLI, "--mode", "client", "--connect", self.endpoint, *args],
-            capture_output=True,
-            text=True,
-            timeout=timeout,
-        )
-        assert result.returncode == 0, result.stderr
-        return result
-
-    def key(self, rel: str) -> str:
-        return f"{self.root}/{rel}"
+        super().__init__(tmp, ["--no-goal"], prefix="cli")
 
     def wait_up(self) -> None:
-        self.connect()
+        bus = self.connect()
+        for i in (1, 2):
+            self.keep(bus.keys.state(i), m.RobotState)
+        self.keep(bus.keys.truth, m.Truth)
+        self.keep(bus.keys.planner_path, m.Path)
 
         def all_up() -> bool:
             if self.proc.poll() is not None:
-                raise AssertionError(self.log.read_text())
-            alive = self.bus.alive(f"{self.root}/alive/**", timeout=0.5)
+                raise AssertionError(self.log())
+            alive = bus.alive(f"{self.root}/alive/**", timeout=0.5)
             return all(any(a.endswith(f"/{s}") for a in alive) for s in SERVICES)
 
         wait_for(all_up, timeout=90, interval=0.5, what="all services alive")
-        wait_for(lambda: self.get(self.key("sim/truth")) is not None, timeout=30, what="ticking")
-
-    def close(self) -> None:
-        if hasattr(self, "bus"):
-            self.bus.close()
-        self.proc.send_signal(2)
-        try:
-            self.proc.wait(60)
-        except subprocess.TimeoutExpired:
-            self.proc.kill()
+        wait_for(lambda: self.latest(self.key("sim/truth")) is not None, timeout=30, what="ticking")
 
 
 @pytest.fixture(scope="module")
@@ -184,22 +117,22 @@ def test_send_a_goal_stop_and_resume_with_the_cli(deployment: Deployment) -> Non
         "put", "-k", deployment.key("cmd/goal"), "-v", '{"x": 1.3, "y": 0.7, "yaw": 0.0}'
     )
     wait_for(
-        lambda: deployment.get(deployment.key("planner/path")) is not None,
+        lambda: deployment.latest(deployment.key("planner/path")) is not None,
         timeout=30,
         what="the planned path",
     )
-    path = deployment.get(deployment.key("planner/path"))
+    path = deployment.latest(deployment.key("planner/path"))
     assert isinstance(path, m.Path)
     assert abs(path.poses[-1][0] - 1.3) < 0.03
 
     def walking(expected: bool) -> bool:
-        states = [deployment.get(deployment.key(f"robot/{i}/state")) for i in (1, 2)]
+        states = [deployment.latest(deployment.key(f"robot/{i}/state")) for i in (1, 2)]
         return all(isinstance(s, m.RobotState) and s.walking is expected for s in states)
 
     wait_for(lambda: walking(True), timeout=60, what="both robots walking")
     deployment.zenoh("put", "-k", deployment.key("cmd/stop"), "-v", '{"reason": "test"}')
     wait_for(lambda: walking(False), timeout=60, what="both robots stopped")
-    state = deployment.get(deployment.key("robot/1/state"))
+    state = deployment.latest(deployment.key("robot/1/state"))
     assert isinstance(state, m.RobotState) and "stop" in state.reason
     deployment.zenoh("put", "-k", deployment.key("cmd/resume"), "-v", "{}")
     wait_for(lambda: walking(True), timeout=60, what="walking again")
@@ -209,7 +142,7 @@ def test_change_the_payload_with_the_cli(deployment: Deployment) -> None:
     deployment.zenoh("put", "-k", deployment.key("cmd/sim/payload"), "-v", '{"mass": 1.13}')
 
     def payload() -> float:
-        truth = deployment.get(deployment.key("sim/truth"))
+        truth = deployment.latest(deployment.key("sim/truth"))
         return truth.payload if isinstance(truth, m.Truth) else -1.0
 
     wait_for(lambda: abs(payload() - 1.13) < 1e-9, timeout=30, what="payload 1.13 kg")
@@ -217,7 +150,7 @@ def test_change_the_payload_with_the_cli(deployment: Deployment) -> None:
 
 def test_inject_a_slip_with_the_cli(deployment: Deployment) -> None:
     def com2_x() -> float:
-        truth = deployment.get(deployment.key("sim/truth"))
+        truth = deployment.latest(deployment.key("sim/truth"))
         assert isinstance(truth, m.Truth)
         return truth.robots[1].com[0]
 

@@ -145,7 +145,7 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
 
 def run(args: argparse.Namespace) -> int:
     scenario = cfg.load_scenario(args.scenario)
-    with Service("planner", scenario) as svc:
+    with Service("planner", scenario, background=True) as svc:
         PlannerService(svc)
         svc.start()
         while svc.running:

@@ -144,7 +144,7 @@ class Recorder:
 def run(args: argparse.Namespace) -> int:
     scenario_path = args.scenario or cfg.DEFAULT_SCENARIO
     scenario = cfg.load_scenario(scenario_path)
-    with Service("recorder", scenario) as svc:
+    with Service("recorder", scenario, background=True) as svc:
         recorder = Recorder(svc, args, Path(scenario_path).read_bytes())
         recorder.start()
         svc.start()

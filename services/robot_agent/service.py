@@ -5,13 +5,17 @@
 Reads only its own ``<root>/robot/{i}/sensors`` (never the simulator's truth), its partner's
 ``<root>/robot/{j}/state`` and the planner's ``<root>/planner/footsteps``. For each sensor
 message of tick k it runs :class:`~services.robot_agent.agent.RobotAgent` and publishes, in
-this order on one session, ``…/footsteps``, ``…/arm_cmd`` and ``…/state`` of tick k.
+this order on one session, ``…/footsteps`` (when they changed, or
+``fsm.footsteps_republish_s`` after the last time), ``…/arm_cmd`` and ``…/state`` of tick k.
+Receivers keep the latest footsteps; since they come first on the session, the simulator and
+the MPC have tick k's footsteps when its arm command or state arrives.
 
-Determinism in lockstep: tick k uses the partner's state of tick k − 1 (or later), waiting
-for it up to ``sim.lockstep_timeout_s / 2`` while the partner's liveliness token is up. In
-real time (the clock says so) it takes the partner's latest state and never waits. A
-partner whose token is gone, or who stays silent, is treated as absent: the agent stops
-walking at the next landing, holds its arms and says why in its state's ``reason``.
+Determinism in lockstep: tick k uses the partner's state of tick k − 1 — never a later one,
+even if the partner was quicker — waiting for it up to ``sim.lockstep_timeout_s / 2`` while
+the partner's liveliness token is up (if its sensors were not sent at k − 1, its newest state
+from before k). In real time (the clock says so) it takes the partner's latest state and never
+waits. A partner whose token is gone, or who stays silent, is treated as absent: the agent
+stops walking at the next landing, holds its arms and says why in its state's ``reason``.
 ``<root>/cmd/stop`` and ``…/resume`` stop and resume walking.
 """
 
@@ -26,6 +30,9 @@ from common import messages as m
 from common.runtime import Service
 from services.robot_agent.agent import RobotAgent
 
+PARTNER_TICKS_KEPT = 8
+"""Partner states older than this many ticks behind its newest are dropped."""
+
 
 class AgentService:
     """Wires :class:`RobotAgent` to the bus."""
@@ -37,7 +44,10 @@ class AgentService:
         self.agent = RobotAgent(robot, svc.scenario)
         self._cond = threading.Condition()
         self._sensors: m.Sensors | None = None
+        self._partner_states: dict[int, m.RobotState] = {}
+        """The partner's recent states by tick (lockstep reads tick k − 1 exactly)."""
         self._partner_state: m.RobotState | None = None
+        """The partner's latest state (real time)."""
         self._partner_alive = False
         self._last_done = -1
         self._done_msg: m.Sensors | None = None
@@ -49,6 +59,8 @@ class AgentService:
         self._partner_sensing: dict[int, bool] = {}
         self._realtime = False
         self._pending_plan: tuple[list[m.Footstep], float] | None = None
+        self._steps_sent: tuple[m.Footsteps, float] | None = None
+        """Last footsteps published, and the sim time they went out, s."""
         svc.subscribe(keys.clock, m.Clock, self.on_clock)
         svc.subscribe(keys.sensors(robot), m.Sensors, self.on_sensors)
         svc.subscribe(keys.state(self.partner), m.RobotState, self.on_partner)
@@ -75,7 +87,14 @@ class AgentService:
     def on_partner(self, _key: str, state: m.RobotState) -> None:
         if state.robot != self.partner:
             raise ValueError(f"state of robot {state.robot} on robot {self.partner}'s key")
+        tick = state.header.tick
         with self._cond:
+            states = self._partner_states
+            if states and tick <= max(states):  # the partner's ticks went back: a reset
+                states.clear()
+            states[tick] = state
+            for old in [t for t in states if t < tick - PARTNER_TICKS_KEPT]:
+                del states[old]
             self._partner_state = state
             self._cond.notify_all()
 
@@ -108,12 +127,21 @@ class AgentService:
 
     def _partner_ready(self, tick: int) -> bool:
         """Partner's state of tick − 1 is in, or none will come (gone, or its sensors dropped)."""
-        p = self._partner_state
         if self._realtime:
             return True  # real time: the partner's latest state, never a wait
         if not self._partner_alive or tick == 0 or not self._partner_sensing.get(tick - 1, True):
             return True
-        return p is not None and p.header.tick >= tick - 1
+        return tick - 1 in self._partner_states
+
+    def _partner_for(self, tick: int) -> m.RobotState | None:
+        """The partner state tick ``tick`` uses: lockstep, the newest from before ``tick``
+        (k − 1 once :meth:`_partner_ready`); real time, the latest."""
+        if not self._partner_alive:
+            return None
+        if self._realtime:
+            return self._partner_state
+        before = [t for t in self._partner_states if t < tick]
+        return self._partner_states[max(before)] if before else None
 
     def run(self) -> None:
         timeout = self.svc.scenario.sim.lockstep_timeout_s / 2
@@ -131,23 +159,38 @@ class AgentService:
                     self.svc.log.info("simulator reset", tick=tick)
                     self.agent = RobotAgent(self.robot, self.svc.scenario)
                 self._cond.wait_for(lambda t=tick: self._partner_ready(t), timeout)
-                partner = self._partner_state if self._partner_alive else None
+                partner = self._partner_for(tick)
                 self._last_done = tick
                 self._done_msg = sensors
                 self._apply_plan(sensors.header.stamp)
                 out = self.agent.step(sensors, partner)
             stamp = sensors.header.stamp
             self.svc.set_time(stamp, tick)
-            out.footsteps.header = self.steps_pub.header(stamp, tick)
             out.arm_cmd.header = self.arm_pub.header(stamp, tick)
             out.state.header = self.state_pub.header(stamp, tick)
-            self.steps_pub.put(out.footsteps)
+            if self._footsteps_due(out.footsteps, stamp):
+                out.footsteps.header = self.steps_pub.header(stamp, tick)  # seq: sent ones only
+                self.steps_pub.put(out.footsteps)
+                self._steps_sent = (out.footsteps, stamp)
             self.arm_pub.put(out.arm_cmd)
             self.state_pub.put(out.state)
             self.svc.counters["ticks"] += 1
             if out.state.reason != self._reason:
                 self._reason = out.state.reason
                 self.svc.log.info("walking state", walking=out.state.walking, reason=self._reason)
+
+    def _footsteps_due(self, steps: m.Footsteps, stamp: float) -> bool:
+        """Footsteps changed since last sent, or were sent ``footsteps_republish_s`` ago."""
+        if self._steps_sent is None:
+            return True
+        last, sent_at = self._steps_sent
+        if stamp - sent_at >= self.svc.scenario.fsm.footsteps_republish_s or stamp < sent_at:
+            return True
+        return (steps.steps, steps.fsm_state, steps.modified) != (
+            last.steps,
+            last.fsm_state,
+            last.modified,
+        )
 
 
 def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.ArgumentParser:

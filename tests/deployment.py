@@ -1,0 +1,128 @@
+"""One ``tandem up`` in the background, as a person starts it, for the tests that drive it.
+
+:class:`Launched` starts the launcher on a free port under a fresh key root, writes its log
+to a file, and gives the test a bus session (:meth:`connect`), the latest message of any key
+it asked to keep, the real ``zenoh`` CLI pointed at the deployment's router, and what the log
+says (the MCAP path, a service's pid).
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import signal
+import subprocess
+import sys
+import threading
+import uuid
+from pathlib import Path
+
+from common import messages as m
+from common.bus import Bus, BusConfig
+from common.net import free_port, port_open
+from tests.conftest import ROOT, ZENOH_CLI, wait_for
+
+
+class Launched:
+    """``python -m services.launcher.up --quiet ARGS`` with its own router port and key root."""
+
+    def __init__(self, tmp: Path, args: list[str], prefix: str = "t") -> None:
+        self.endpoint = f"tcp/127.0.0.1:{free_port()}"
+        self.root = f"{prefix}{uuid.uuid4().hex[:6]}"
+        self.log_path = tmp / "up.log"
+        self.out = tmp / "runs"
+        self.proc = subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "services.launcher.up",
+                "--endpoint",
+                self.endpoint,
+                "--root",
+                self.root,
+                "--out",
+                str(self.out),
+                "--quiet",
+                *args,
+            ],
+            cwd=ROOT,
+            stdout=open(self.log_path, "wb"),  # noqa: SIM115 — the process owns it
+            stderr=subprocess.STDOUT,
+            env={**os.environ, "NO_COLOR": "1"},
+        )
+        self.bus: Bus | None = None
+        self._latest: dict[str, m.Message] = {}
+        self._lock = threading.Lock()
+
+    # -- the bus -----------------------------------------------------------------------------
+
+    def connect(self) -> Bus:
+        """A session on the deployment's router, once the router listens."""
+        port = int(self.endpoint.rsplit(":", 1)[1])
+        wait_for(
+            lambda: port_open(port) or self.proc.poll() is not None, timeout=30, what="the router"
+        )
+        self.bus = Bus(BusConfig(connect=(self.endpoint,), root=self.root), sender="test")
+        return self.bus
+
+    def keep(self, key: str, kind: type[m.Message]) -> None:
+        """Keep the latest message on ``key`` (read it with :meth:`latest`)."""
+        assert self.bus is not None, "connect() first"
+
+        def store(k: str, msg: m.Message) -> None:
+            with self._lock:
+                self._latest[k] = msg
+
+        self.bus.subscribe(key, kind, store, lambda *a: None)
+
+    def latest(self, key: str) -> m.Message | None:
+        with self._lock:
+            return self._latest.get(key)
+
+    def key(self, rel: str) -> str:
+        """A key under this deployment's root (``sim/truth`` → ``<root>/sim/truth``)."""
+        return f"{self.root}/{rel}"
+
+    def zenoh(self, *args: str, timeout: float = 30.0) -> subprocess.CompletedProcess:
+        """The real ``zenoh`` CLI on the deployment's router; fails the test if it fails."""
+        result = subprocess.run(
+            [ZENOH_CLI, "--mode", "client", "--connect", self.endpoint, *args],
+            capture_output=True,
+            text=True,
+            timeout=timeout,
+        )
+        assert result.returncode == 0, result.stderr
+        return result
+
+    # -- the process -------------------------------------------------------------------------
+
+    def wait(self, timeout: float) -> int:
+        """The launcher's exit status; past ``timeout`` it gets Ctrl-C (SIGINT) first."""
+        try:
+            return self.proc.wait(timeout)
+        finally:
+            self.close()
+
+    def close(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGINT)
+            try:
+                self.proc.wait(120)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+        if self.bus is not None:
+            self.bus.close()
+            self.bus = None
+
+    def log(self) -> str:
+        return self.log_path.read_text(errors="replace")
+
+    def mcap(self) -> Path:
+        found = re.search(r"MCAP: (\S+)", self.log())
+        assert found, self.log()[-3000:]
+        return Path(found.group(1))
+
+    def pid_of(self, service: str) -> int:
+        found = re.search(rf"{re.escape(service)} is up \(pid (\d+)\)", self.log())
+        assert found, self.log()[-3000:]
+        return int(found.group(1))

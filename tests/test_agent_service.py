@@ -1,0 +1,78 @@
+"""The agent service's lockstep input rule: tick k uses its partner's state of tick k − 1.
+
+A quicker partner may already have published tick k when this agent starts tick k; taking
+that one would make a run depend on process timing. These tests drive a real
+:class:`AgentService` (a real session on a real router) through its input handlers.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+
+import msgspec
+import pytest
+
+from common import messages as m
+from common.bus import BusConfig
+from common.config import load_scenario
+from common.runtime import Service
+from services.robot_agent.service import AgentService
+from tests.conftest import BusEnv
+from tests.samples import sample
+
+
+@pytest.fixture
+def agent(bus_env: BusEnv) -> Iterator[AgentService]:
+    config = BusConfig(connect=(bus_env.endpoint,), root=bus_env.root)
+    with Service("robot_agent.1", load_scenario(), bus_config=config) as svc:
+        service = AgentService(svc, 1)
+        service.on_partner_alive("alive/robot_agent.2", True)
+        yield service
+
+
+def _partner_state(tick: int) -> m.RobotState:
+    state = sample(m.RobotState)
+    header = m.Header(stamp=tick / 60, tick=tick, sender="robot_agent.2", seq=tick)
+    return msgspec.structs.replace(state, header=header, robot=2)
+
+
+def _deliver(agent: AgentService, *ticks: int) -> None:
+    for tick in ticks:
+        agent.on_partner("robot/2/state", _partner_state(tick))
+
+
+def test_lockstep_tick_uses_the_partner_state_of_the_previous_tick_not_a_later_one(
+    agent: AgentService,
+) -> None:
+    _deliver(agent, 3, 4, 5)  # the partner already finished tick 5
+    assert agent._partner_ready(5)
+    used = agent._partner_for(5)
+    assert used is not None and used.header.tick == 4
+
+
+def test_lockstep_tick_waits_while_the_previous_partner_state_is_missing(
+    agent: AgentService,
+) -> None:
+    _deliver(agent, 3, 4)
+    assert not agent._partner_ready(6)  # tick 5 not in yet
+
+
+def test_the_first_tick_uses_no_partner_state(agent: AgentService) -> None:
+    _deliver(agent, 0)  # the partner's tick 0 is in before ours
+    assert agent._partner_ready(0)
+    assert agent._partner_for(0) is None
+
+
+def test_a_partner_reset_forgets_its_states_of_the_earlier_run(agent: AgentService) -> None:
+    _deliver(agent, 40, 41, 0)  # the simulator was reset: the partner's ticks start again
+    assert not agent._partner_ready(2)  # its tick 41 does not stand in for the new tick 1
+    used = agent._partner_for(1)
+    assert used is not None and used.header.tick == 0
+
+
+def test_real_time_uses_the_partner_latest_state(agent: AgentService) -> None:
+    agent.on_clock("sim/clock", msgspec.structs.replace(sample(m.Clock), mode="realtime"))
+    _deliver(agent, 3, 4, 5)
+    assert agent._partner_ready(5)
+    used = agent._partner_for(5)
+    assert used is not None and used.header.tick == 5
