@@ -9,9 +9,9 @@
   agents, MPC and planner called in one process, same scenario, same N ticks.
 
 The ratio deployment / in-process is what the bus and the process split cost. Between the
-same two ticks the benchmark also reads each process's CPU time (Linux ``/proc``) and prints
-it per tick: what the deployment costs the two cores, against the budget a rate implies
-(2 cores × T / rate).
+same two ticks the benchmark also reads each process's CPU time per thread (Linux ``/proc``)
+and prints it per tick — Python threads, zenoh's receive threads (which run the handlers),
+its send and other threads — against the budget a rate implies (cores × T / rate).
 """
 
 from __future__ import annotations
@@ -45,23 +45,32 @@ def in_process(scenario: cfg.Scenario, ticks: int) -> float:
     return ticks * scenario.model.T / (time.perf_counter() - t0)
 
 
-def _cpu_seconds(root_pid: int) -> dict[str, float]:
-    """CPU time (user + system, s) of every descendant of ``root_pid`` and of itself, by name
-    (the module after ``-m``, or the program)."""
+def _thread_group(comm: str) -> str:
+    """What a thread is, from its name: zenoh names its runtime threads (``rx-0``, ``tx-0``,
+    ``acc-0``, ``app-0``, ...); Python threads keep the program's name."""
+    kind = comm.rstrip("0123456789").rstrip("-")
+    if kind == "rx":
+        return "zenoh rx"  # receive + the Python handlers run on it (decoding included)
+    if kind == "tx":
+        return "zenoh tx"
+    if kind in ("python", "python3", "tandem"):
+        return "Python"
+    return "zenoh other"
+
+
+def _cpu_seconds(root_pid: int) -> dict[tuple[str, str], float]:
+    """CPU time (user + system, s) of ``root_pid`` and its descendants, by process name (the
+    module after ``-m``) and thread group (:func:`_thread_group`), from Linux ``/proc``."""
     parent: dict[int, int] = {}
-    cpu: dict[int, float] = {}
-    tick_hz = os.sysconf("SC_CLK_TCK")
     for entry in os.listdir("/proc"):
-        if not entry.isdigit():
-            continue
-        try:
-            with open(f"/proc/{entry}/stat") as f:
-                fields = f.read().rsplit(")", 1)[1].split()
-        except OSError:
-            continue
-        parent[int(entry)] = int(fields[1])
-        cpu[int(entry)] = (int(fields[11]) + int(fields[12])) / tick_hz
-    out: dict[str, float] = {}
+        if entry.isdigit():
+            try:
+                with open(f"/proc/{entry}/stat") as f:
+                    parent[int(entry)] = int(f.read().rsplit(")", 1)[1].split()[1])
+            except OSError:
+                continue
+    tick_hz = os.sysconf("SC_CLK_TCK")
+    out: dict[tuple[str, str], float] = {}
     todo = [root_pid]
     while todo:
         pid = todo.pop()
@@ -69,16 +78,26 @@ def _cpu_seconds(root_pid: int) -> dict[str, float]:
         try:
             with open(f"/proc/{pid}/cmdline", "rb") as f:
                 argv = f.read().decode().split("\0")
+            tasks = os.listdir(f"/proc/{pid}/task")
         except OSError:
             continue
         name = argv[argv.index("-m") + 1] if "-m" in argv else os.path.basename(argv[0])
         if "--robot" in argv:
             name += f" {argv[argv.index('--robot') + 1]}"
-        out[name] = out.get(name, 0.0) + cpu.get(pid, 0.0)
+        for task in tasks:
+            try:
+                with open(f"/proc/{pid}/task/{task}/stat") as f:
+                    stat = f.read()
+            except OSError:
+                continue
+            comm = stat[stat.index("(") + 1 : stat.rindex(")")]
+            fields = stat.rsplit(")", 1)[1].split()
+            key = (name, _thread_group(comm))
+            out[key] = out.get(key, 0.0) + (int(fields[11]) + int(fields[12])) / tick_hz
     return out
 
 
-def deployment(ticks: int) -> tuple[float, float, dict[str, float]]:
+def deployment(ticks: int) -> tuple[float, float, dict[tuple[str, str], float]]:
     """Simulated s per wall s of ``tandem up``, its start-up time (s) and the CPU time per
     tick of each of its processes (s), between the first tick and tick N."""
     port = free_port()
@@ -104,7 +123,7 @@ def deployment(ticks: int) -> tuple[float, float, dict[str, float]]:
         env={**os.environ},
     )
     seen: dict[int, float] = {}
-    cpu: dict[int, dict[str, float]] = {}
+    cpu: dict[int, dict[tuple[str, str], float]] = {}
     done = threading.Event()
 
     def on_truth(_key: str, truth: m.Truth) -> None:
@@ -159,12 +178,15 @@ def main(argv: list[str] | None = None) -> int:
     print(f"  in-process composition (no bus):            {local_rate:6.2f} sim s / wall s")
     print(f"  ratio deployment / in-process: {bus_rate / local_rate:.2f}")
     cores = os.cpu_count() or 1
-    print(f"  CPU per tick of each process (deployment, {cores} cores):")
-    for name, seconds in sorted(cpu.items(), key=lambda kv: -kv[1]):
-        print(f"    {name:24s} {seconds * 1e3:6.2f} ms")
+    print(f"  CPU per tick of each process (deployment, {cores} cores), ms:")
+    groups = ("Python", "zenoh rx", "zenoh tx", "zenoh other")
+    print(f"    {'process':24s} {'all':>6s} " + " ".join(f"{g:>11s}" for g in groups))
+    for name in sorted({n for n, _ in cpu}, key=lambda n: -sum(cpu.get((n, g), 0) for g in groups)):
+        parts = [cpu.get((name, g), 0.0) * 1e3 for g in groups]
+        print(f"    {name:24s} {sum(parts):6.2f} " + " ".join(f"{v:11.2f}" for v in parts))
     total = sum(cpu.values())
     print(
-        f"    {'total':24s} {total * 1e3:6.2f} ms  -> at most {cores * T / total:.1f} sim s / "
+        f"    {'total':24s} {total * 1e3:6.2f}  -> at most {cores * T / total:.1f} sim s / "
         f"wall s on {cores} cores even with perfect overlap"
     )
     print(f"  CPU budget per tick at 5x real time on {cores} cores: {cores * T / 5 * 1e3:.2f} ms")
