@@ -2,7 +2,8 @@
 
 30 random obstacles (boxes with yaw and cylinders, seeded), start near one corner, goal at
 the far corner, 2.5 cm cells and 16 headings (the defaults). Map/lattice construction is
-timed separately from planning (the service builds it once per scenario).
+timed separately from planning (the service builds it once per scenario), and each map gets
+one untimed warm-up plan before the timed ones.
 
 Modes: the planner's default (``planner.heuristic_weight`` of the default scenario), optimal
 A* (weight 1) and weighted A* (w = 1.1, 1.2, 1.5: cost within 10, 20, 50 % of the optimum).
@@ -96,6 +97,9 @@ def main(argv: list[str] | None = None) -> int:
         t0 = time.perf_counter()
         planner = Planner(sc)
         build_s.append(time.perf_counter() - t0)
+        # One untimed plan first: the service's process is warm after its first goal (the
+        # first plan of a fresh Planner costs ~10 ms more, whatever the mode).
+        planner.plan(START, GOAL, weight=1.5)
         for label, heuristic, weight in MODES:
             for _ in range(reps):
                 t0 = time.perf_counter()

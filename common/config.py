@@ -152,9 +152,9 @@ class PlannerConfig(Section, kw_only=True):
     """Spacing of the densified output path, m (headings every ≤ 0.05 rad)."""
     max_expansions: int = 2_000_000
     """Search budget: give up (no path) after this many expansions."""
-    heuristic_weight: float = 1.2
+    heuristic_weight: float = 1.1
     """A* weight w on the (admissible) heuristic: the path costs at most w × the optimum.
-    1 = optimal A*; the default 1.2 is ≈ 50× faster on a 10 × 10 m map at ≤ 2.8 % measured
+    1 = optimal A*; the default 1.1 is ≈ 40× faster on a 10 × 10 m map at ≤ 2.2 % measured
     excess (docs/benchmarks.md, planner)."""
 
 

@@ -11,7 +11,7 @@ joins through a virtual goal node, so the optimum is over them too).
 
 The heuristic (:mod:`services.planner.heuristic`) is admissible; the search weights it by
 ``planner.heuristic_weight`` w, so a path costs at most w × the optimum (w = 1: optimal A*).
-The default w = 1.2 plans a 10 × 10 m map in tens of milliseconds instead of about a second,
+The default w = 1.1 plans a 10 × 10 m map in tens of milliseconds instead of about a second,
 at a few percent above the optimum (docs/benchmarks.md).
 """
 
