@@ -150,8 +150,8 @@ def main(argv: list[str] | None = None) -> int:
                 f"ratio [{b}] / [{a}]: time p50 x{_pct(times[b], 50) / _pct(times[a], 50):.3f},"
                 f" expansions p50 x{statistics.median(exps[b]) / statistics.median(exps[a]):.3f}"
             )
-    for label, _, weight in MODES:
-        if weight != 1.0 and costs[OPTIMAL] and costs[label] and label[:4] != "peer":
+    for label, heuristic, weight in MODES:
+        if heuristic == "full" and weight != 1.0 and costs[OPTIMAL] and costs[label]:
             excess = max(w / o for w, o in zip(costs[label], costs[OPTIMAL], strict=True))
             print(f"[{label}] cost / optimal cost: max x{excess:.3f}")
     print(f"failures {failures}")

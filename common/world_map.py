@@ -266,9 +266,9 @@ class WorldMap:
 
     def footprint_collides(self, rects: Iterable[Rect], pose: tuple[float, float, float]) -> bool:
         """Body rectangles (e.g. :func:`system_footprint`) at a body pose touch an occupied cell."""
-        return any(self.rect_collides(r) for r in place_rects(rects, pose))
+        return self.sweep_collides(rects, [pose])
 
     def sweep_collides(self, rects: Iterable[Rect], poses: npt.ArrayLike) -> bool:
-        """Body rectangles at any of the body poses (M, 3) touch an occupied cell (vectorised
-        :meth:`footprint_collides`, same cell cover)."""
+        """Body rectangles at any of the body poses (M, 3) touch an occupied cell (the cells
+        of :func:`swept_cell_offsets`, as the lattice's precomputed checks use)."""
         return bool(self.occupied_cells(swept_cell_offsets(rects, poses, self.resolution)).any())

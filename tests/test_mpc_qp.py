@@ -32,6 +32,18 @@ def test_piqp_matches_closed_form_when_no_constraint_is_active():
     assert np.abs(sol.u - U).max() <= 1e-6 * np.abs(U).max()
 
 
+OSQP_TIGHT = dict(
+    eps_abs=1e-11,
+    eps_rel=1e-11,
+    max_iter=200000,
+    polishing=True,
+    polish_refine_iter=50,
+    delta=1e-10,
+    verbose=False,
+)
+"""OSQP settings that pin the solution to ~1e-9 (polishing with extra refinement steps)."""
+
+
 @pytest.mark.parametrize("Q_d", [0.0, 1e-3])
 def test_piqp_matches_osqp_and_proxqp_with_active_delta_bounds(Q_d):
     m = axis_model(ModelConfig(), "sagittal", 1.0)
@@ -56,13 +68,7 @@ def test_piqp_matches_osqp_and_proxqp_with_active_delta_bounds(Q_d):
         Aall,
         lo,
         hi,
-        eps_abs=1e-11,
-        eps_rel=1e-11,
-        max_iter=200000,
-        polishing=True,
-        polish_refine_iter=50,
-        delta=1e-10,
-        verbose=False,
+        **OSQP_TIGHT,
     )
     z_osqp = o.solve().x
 
@@ -89,13 +95,7 @@ def test_piqp_matches_osqp_and_proxqp_with_active_delta_bounds(Q_d):
         sp.vstack([d.A[:, :n], G], "csc"),
         np.concatenate([d.b, d.h_l[nr : 2 * nr]]),
         np.concatenate([d.b, d.h_u[:nr]]),
-        eps_abs=1e-11,
-        eps_rel=1e-11,
-        max_iter=200000,
-        polishing=True,
-        polish_refine_iter=50,
-        delta=1e-10,
-        verbose=False,
+        **OSQP_TIGHT,
     )
     assert np.abs(hard.solve().x - z_prox[:n]).max() <= 1e-6 * scale
 

@@ -45,9 +45,8 @@ class AgentService:
         self._cond = threading.Condition()
         self._sensors: m.Sensors | None = None
         self._partner_states: dict[int, m.RobotState] = {}
-        """The partner's recent states by tick (lockstep reads tick k − 1 exactly)."""
-        self._partner_state: m.RobotState | None = None
-        """The partner's latest state (real time)."""
+        """The partner's recent states by tick, of its current run (lockstep reads tick k − 1
+        exactly; real time the newest)."""
         self._partner_alive = False
         self._last_done = -1
         self._done_msg: m.Sensors | None = None
@@ -95,7 +94,6 @@ class AgentService:
             states[tick] = state
             for old in [t for t in states if t < tick - PARTNER_TICKS_KEPT]:
                 del states[old]
-            self._partner_state = state
             self._cond.notify_all()
 
     def on_partner_alive(self, _key: str, alive: bool) -> None:
@@ -136,12 +134,13 @@ class AgentService:
     def _partner_for(self, tick: int) -> m.RobotState | None:
         """The partner state tick ``tick`` uses: lockstep, the newest from before ``tick``
         (k − 1 once :meth:`_partner_ready`); real time, the latest."""
-        if not self._partner_alive:
+        states = self._partner_states
+        if not self._partner_alive or not states:
             return None
         if self._realtime:
-            return self._partner_state
-        before = [t for t in self._partner_states if t < tick]
-        return self._partner_states[max(before)] if before else None
+            return states[max(states)]
+        before = [t for t in states if t < tick]
+        return states[max(before)] if before else None
 
     def run(self) -> None:
         timeout = self.svc.scenario.sim.lockstep_timeout_s / 2
