@@ -83,12 +83,13 @@ def test_modified_step_that_collides_falls_back_to_the_unmodified_one():
     assert s._steps[2].xy[0] == pytest.approx(2 * LEN + 0.01)
 
 
-def test_hold_stops_at_next_landing_and_resume_continues():
+def test_hold_with_a_foot_in_the_air_stops_at_its_landing_and_resume_continues():
     s = FootstepSchedule(1, CFG, DT)
     s.load(nominal(), stamp=0.0)
-    t_hold = CFG.start_delay + 1.2 * STEP
+    t_hold = CFG.start_delay + 1.5 * STEP  # step 0's foot lifted at 1.3·STEP: it swings
     run(s, t_hold)
     s.hold("partner silent")
+    assert s.walking
     run(s, t_hold + 5.0, t0=t_hold + DT)
     assert s.locked_count == 3 and not s.walking  # step 2 landed at 2·STEP, then frozen
     assert s.plan_time == pytest.approx(2 * STEP)
@@ -97,3 +98,33 @@ def test_hold_stops_at_next_landing_and_resume_continues():
     run(s, t_hold + 5.0 + 1.0, t0=t_hold + 5.0 + DT)
     assert s.walking
     assert upcoming.t_start > t_hold + 5.0  # the held steps were postponed
+
+
+def test_hold_in_double_support_stops_at_once_with_no_foot_lifted():
+    s = FootstepSchedule(1, CFG, DT)
+    s.load(nominal(), stamp=0.0)
+    t_hold = CFG.start_delay + 1.2 * STEP  # step 1 landed at 1.0, step 0 lifts at 1.3·STEP
+    run(s, t_hold)
+    p_hold = s.plan_time
+    s.hold("partner silent")
+    assert not s.walking
+    run(s, t_hold + 5.0, t0=t_hold + DT)
+    assert s.locked_count == 2 and s.plan_time == pytest.approx(p_hold)
+    t_now = t_hold + 5.0
+    supporting = [f for f in s.footsteps() if f.t_start <= t_now < f.t_end]
+    assert sorted(f.side for f in supporting) == ["left", "right"]  # both feet still down
+
+
+def test_hold_before_the_first_swing_keeps_the_start_stance():
+    # As the planner makes it: both feet's start stance at t = 0, the left lifts at STEP.
+    stance = [
+        Footstep(x=0.0, y=0.05, yaw=0.0, side="left", t_start=0.0, t_end=STEP),
+        Footstep(x=0.0, y=-0.05, yaw=0.0, side="right", t_start=0.0, t_end=2.3 * STEP),
+    ]
+    swing = Footstep(x=LEN, y=0.05, yaw=0.0, side="left", t_start=1.7 * STEP, t_end=3.3 * STEP)
+    s = FootstepSchedule(1, CFG, DT)
+    s.load([*stance, swing], stamp=0.0)
+    run(s, CFG.start_delay + 0.5 * STEP)
+    s.hold("stop command")
+    run(s, CFG.start_delay + 3.0 * STEP, t0=CFG.start_delay + 0.5 * STEP + DT)
+    assert s.locked_count == 2 and not s.walking  # the start stance only: no foot lifted

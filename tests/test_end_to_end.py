@@ -168,11 +168,10 @@ def test_slip_injected_with_the_cli_mid_walk_is_recovered_and_the_goal_reached(
 def test_kill_9_of_an_agent_stops_the_others_safely_and_keeps_the_record(tmp_path: Path) -> None:
     run = Run(tmp_path, ["--timeout", "600"])
     run.watch()
-    # Kill at 6.0 s of sim time, mid-step (landings at 5.73, 6.33 s): the partner halts at
-    # its next landing, so a kill just after a landing would take up to one step (0.6 s).
-    # A coarse poll let the kill drift by up to 0.2 s of wall time (≈ 0.5 s of sim) and
-    # the result depended on the machine's speed.
-    wait_for(lambda: run.sim_time() >= 6.0, timeout=300, interval=0.005, what="6 s of walking")
+    # Kill just after a landing (6.32 s; the other foot lifts at 6.50 s): the case where
+    # halting at the next landing took a whole step (0.6 s). In double support the partner
+    # now halts at once; with a foot in the air it lands it first (at most 0.42 s).
+    wait_for(lambda: run.sim_time() >= 6.35, timeout=300, interval=0.005, what="6 s of walking")
     os.kill(run.pid_of("robot_agent.2"), signal.SIGKILL)
     status = run.wait(300)
     log = run.log()

@@ -12,7 +12,8 @@ its own ``Sensors`` (never the simulator's truth) and the partner's latest ``Rob
 5. arm compliance (Fig. 15) → joint targets.
 
 Partner silent (no state, no table pose, or older than ``fsm.partner_timeout_ticks``):
-stop walking at the next landing, hold the arms, say why; resume when it is back.
+stop walking with both feet down (at once in double support), hold the arms, say why;
+resume when it is back.
 """
 
 from __future__ import annotations

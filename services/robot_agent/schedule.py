@@ -14,8 +14,11 @@ step (a cumulative offset), since the aim is to make up the position error for g
 modified footprint is checked with ``collides`` (the scenario map) and falls back to the
 unmodified step when it collides.
 
-Holding (partner silent, stop command) lets the robot finish its current step: the plan
-clock runs on until the next landing (both feet down) and freezes there.
+Holding (partner silent, stop command) stops the robot with both feet down as soon as it
+can: with both feet on the ground (double support) the plan clock freezes at once, so no
+foot lifts; with a foot in the air it runs on until that foot lands and freezes there. A
+hold therefore takes at most one swing (``(1 − double_support_ratio) · step_duration``,
+0.42 s by default), never a whole step.
 """
 
 from __future__ import annotations
@@ -135,14 +138,24 @@ class FootstepSchedule:
     # -- hold / resume -------------------------------------------------------------------
 
     def hold(self, reason: str) -> None:
-        """Stop at the next landing (both feet down) and stay there until :meth:`resume`."""
+        """Stop with both feet down — now in double support, else at the swing foot's
+        landing — and stay there until :meth:`resume`."""
         self.hold_reason = reason
         if self._freeze_at is None:
             nxt = self._next
-            self._freeze_at = (
-                self._steps[nxt].nominal.t_start if nxt < len(self._steps) else self._p
-            )
-            self._freeze_at = max(self._freeze_at, self._p)
+            if nxt >= len(self._steps) or self._p < self._liftoff(nxt):
+                self._freeze_at = self._p  # both feet down: lift neither
+            else:
+                self._freeze_at = max(self._steps[nxt].nominal.t_start, self._p)
+
+    def _liftoff(self, k: int) -> float:
+        """Plan time the foot of step ``k`` lifts to swing there: the end of that foot's
+        previous support (the initial stance is a step), s; ``-inf`` if there is none."""
+        side = self._steps[k].nominal.side
+        for prev in reversed(self._steps[:k]):
+            if prev.nominal.side == side:
+                return prev.nominal.t_end
+        return -math.inf
 
     def resume(self) -> None:
         self.hold_reason = ""

@@ -15,7 +15,8 @@ even if the partner was quicker — waiting for it up to ``sim.lockstep_timeout_
 the partner's liveliness token is up (if its sensors were not sent at k − 1, its newest state
 from before k). In real time (the clock says so) it takes the partner's latest state and never
 waits. A partner whose token is gone, or who stays silent, is treated as absent: the agent
-stops walking at the next landing, holds its arms and says why in its state's ``reason``.
+stops walking with both feet down (:mod:`services.robot_agent.schedule`), holds its arms and
+says why in its state's ``reason``.
 ``<root>/cmd/stop`` and ``…/resume`` stop and resume walking.
 """
 
