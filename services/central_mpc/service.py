@@ -2,11 +2,20 @@
 
 ``python -m services.central_mpc [--scenario FILE]``
 
-Tick k starts when ``<root>/sim/clock`` says k. The service then waits (up to
-``sim.lockstep_timeout_s / 2`` of wall time) for ``<root>/robot/{i}/state`` of tick k from
-every live agent — their ``footsteps`` of tick k come first on the same session — solves
-:class:`~services.central_mpc.controller.CentralMpc` and publishes
-``<root>/robot/{1,2}/com_cmd`` and ``<root>/mpc/plan``.
+Tick k starts when ``<root>/sim/clock`` says k. The MPC runs one tick behind the agents: it
+solves :class:`~services.central_mpc.controller.CentralMpc` for tick k on each agent's
+``<root>/robot/{i}/state`` and ``…/footsteps`` of tick k − 1, and publishes
+``<root>/robot/{1,2}/com_cmd`` and ``<root>/mpc/plan`` of tick k. So its solve runs while the
+agents work on tick k, instead of after them (a central PC on a network could not count on a
+same-tick round trip either). The MPC's state is its own prediction (section 6), so the
+delay only makes a measured jump (a slip) or a footstep change count one tick later.
+
+- Lockstep: exactly the states and footsteps of k − 1 (their newest from before k), never
+  newer ones even if an agent was quicker, waiting up to ``sim.lockstep_timeout_s / 2`` of
+  wall time for the state of k − 1 of every live agent whose sensors were sent at k − 1. On
+  the first tick it handles (start, a simulator reset, a restart of the MPC) there is no
+  k − 1: it waits for the states of tick k itself.
+- Real time: the latest states and footsteps, never a wait.
 
 Safe stop (hold the CoM, zero velocity, ``safe_stop`` set): a robot silent for more than
 ``mpc.stale_ticks`` ticks, or its agent's liveliness token gone, or a failed solve. The
@@ -26,6 +35,7 @@ import numpy as np
 from common import config as cfg
 from common import messages as m
 from common.runtime import Service
+from common.ticks import ByTick
 from services.central_mpc.controller import CentralMpc, ComCommand
 
 
@@ -38,8 +48,10 @@ class MpcService:
         self.mpc = self._controller(s)
         self._cond = threading.Condition()
         self._clock: m.Clock | None = None
-        self._states: dict[int, m.RobotState] = {}
-        self._footsteps: dict[int, list[m.Footstep]] = {1: [], 2: []}
+        self._states = {i: ByTick[m.RobotState]() for i in (1, 2)}
+        self._footsteps = {i: ByTick[list[m.Footstep]]() for i in (1, 2)}
+        self._sensing_done: list[bool] = [True, True]
+        """Which robots' sensors were sent on the last tick handled."""
         self._alive = {1: False, 2: False}
         self._last_done = -1
         self._done_clock: m.Clock | None = None
@@ -73,14 +85,14 @@ class MpcService:
         if key != self.svc.keys.state(state.robot):
             raise ValueError(f"state of robot {state.robot} published on {key}")
         with self._cond:
-            self._states[state.robot] = state
+            self._states[state.robot].add(state.header.tick, state)
             self._cond.notify_all()
 
     def on_footsteps(self, key: str, steps: m.Footsteps) -> None:
         if key != self.svc.keys.footsteps(steps.robot):
             raise ValueError(f"footsteps of robot {steps.robot} published on {key}")
         with self._cond:
-            self._footsteps[steps.robot] = list(steps.steps)
+            self._footsteps[steps.robot].add(steps.header.tick, list(steps.steps))
 
     def on_alive(self, key: str, alive: bool) -> None:
         name = key.rsplit("/", 1)[-1]
@@ -104,14 +116,39 @@ class MpcService:
 
     # -- control loop (main thread) ----------------------------------------------------------
 
-    def _ready(self, tick: int, sensing: list[bool]) -> bool:
-        """Every state of ``tick`` that will come is in (live agents whose sensors were sent)."""
+    def _ready(self, basis: int, sensing: list[bool]) -> bool:
+        """Every state of tick ``basis`` that will come is in (live agents whose sensors
+        were sent on that tick)."""
         return all(
-            not self._alive[i]
-            or not sensing[i - 1]
-            or (i in self._states and self._states[i].header.tick >= tick)
-            for i in (1, 2)
+            not self._alive[i] or not sensing[i - 1] or basis in self._states[i] for i in (1, 2)
         )
+
+    def _basis(self, clock: m.Clock) -> tuple[int | None, list[bool]]:
+        """The tick whose states tick ``clock`` solves on, and who sensed on it (None: real
+        time, the latest). Lockstep: k − 1, or k itself when k − 1 was not handled here."""
+        if clock.mode == "realtime":
+            return None, clock.sensing
+        tick = clock.header.tick
+        if tick > 0 and tick - 1 == self._last_done:
+            return tick - 1, self._sensing_done
+        return tick, clock.sensing
+
+    def _inputs(
+        self, basis: int | None
+    ) -> tuple[dict[int, m.RobotState], dict[int, list[m.Footstep]]]:
+        """Each robot's newest state and footsteps of a tick ≤ ``basis`` (None: the latest)."""
+        states: dict[int, m.RobotState] = {}
+        footsteps: dict[int, list[m.Footstep]] = {}
+        for i in (1, 2):
+            if basis is None:
+                state, steps = self._states[i].newest(), self._footsteps[i].newest()
+            else:
+                state = self._states[i].at_or_before(basis)
+                steps = self._footsteps[i].at_or_before(basis)
+            if state is not None:
+                states[i] = state
+            footsteps[i] = list(steps or [])
+        return states, footsteps
 
     def run(self) -> None:
         timeout = self.svc.scenario.sim.lockstep_timeout_s / 2
@@ -128,18 +165,16 @@ class MpcService:
                 tick = clock.header.tick
                 if tick <= self._last_done:  # the simulator was reset
                     self.svc.log.info("simulator reset", tick=tick)
-                    self._last_done = tick - 1
-                    self._states.clear()
                     self.mpc = self._controller(self.svc.scenario)
-                # Real time: a tick's states are due within the tick; lockstep waits longer.
-                wait = self.svc.scenario.model.T / 2 if clock.mode == "realtime" else timeout
-                self._cond.wait_for(
-                    lambda t=tick, c=clock: self._ready(t, c.sensing) or not self.svc.running,
-                    wait,
-                )
-                states = dict(self._states)
-                footsteps = {i: list(v) for i, v in self._footsteps.items()}
+                basis, sensing = self._basis(clock)
+                if basis is not None:
+                    self._cond.wait_for(
+                        lambda b=basis, s=sensing: self._ready(b, s) or not self.svc.running,
+                        timeout,
+                    )
+                states, footsteps = self._inputs(basis)
                 alive = dict(self._alive)
+                self._sensing_done = list(clock.sensing)
             self._last_done = tick
             self.svc.set_time(clock.header.stamp, tick)
             if self._rebuild:
@@ -191,7 +226,7 @@ class MpcService:
                 return f"robot_agent.{i} liveliness lost"
             if i not in states:
                 return f"no state from robot {i} yet"
-            silent = tick - states[i].header.tick
+            silent = tick - 1 - states[i].header.tick  # one tick behind is on time
             if silent > self.svc.scenario.mpc.stale_ticks:
                 return f"robot {i} silent for {silent} ticks"
         return None

@@ -5,7 +5,8 @@ data (see the services' docstrings):
 
 1. the world gives each robot's sensors and the truth of tick k;
 2. each agent steps on its own sensors and its partner's state of tick k − 1;
-3. the MPC steps on both states and footsteps of tick k, with the summed mass shares;
+3. the MPC steps on both states and footsteps of tick k − 1 (of tick k on the first tick),
+   with the summed mass shares: it runs one tick behind the agents, as in the deployment;
 4. the world applies the CoM, arm and footstep commands and steps to k + 1.
 
 It is the peer of the bus benchmark (bus overhead = the ratio of the two speeds), and a
@@ -22,7 +23,7 @@ from common import messages as m
 from services.central_mpc.controller import CentralMpc
 from services.planner.footsteps import plan_footsteps
 from services.planner.search import Planner
-from services.robot_agent.agent import RobotAgent
+from services.robot_agent.agent import AgentOutput, RobotAgent
 from services.simulator.sim import SimWorld
 
 
@@ -50,6 +51,8 @@ class Composition:
         self.mpc = CentralMpc(s.model, s.mpc, s.gait)
         self.planner = Planner(s)
         self._states: dict[int, m.RobotState | None] = {1: None, 2: None}
+        self._before: dict[int, AgentOutput] | None = None
+        """Each agent's newest output from before this tick (None before the first tick)."""
 
     def send_goal(self, goal: tuple[float, float, float]) -> int:
         """Plan from the scenario's start (as the planner does before any state); steps."""
@@ -74,13 +77,17 @@ class Composition:
             self._states[i] = outs[i].state
         plan = None
         com: dict[int, m.ComCmd] = {}
-        if len(outs) == 2:
-            s1, s2 = outs[1].state, outs[2].state
+        # The MPC runs one tick behind the agents: each robot's newest state and footsteps
+        # from before tick k (k − 1 but after a dropout), tick k's own on the first tick.
+        inputs = self._before if self._before is not None else outs
+        self._before = {**(self._before or {}), **outs}
+        if len(outs) == 2 and len(inputs) == 2:
+            s1, s2 = inputs[1].state, inputs[2].state
             out = self.mpc.step(
                 s1.com,
                 s2.com,
-                outs[1].footsteps.steps,
-                outs[2].footsteps.steps,
+                inputs[1].footsteps.steps,
+                inputs[2].footsteps.steps,
                 s1.mass_share + s2.mass_share,
                 truth.header.stamp,
                 s1.com_vel,

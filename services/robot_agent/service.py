@@ -29,10 +29,8 @@ from pathlib import Path
 from common import config as cfg
 from common import messages as m
 from common.runtime import Service
+from common.ticks import ByTick
 from services.robot_agent.agent import RobotAgent
-
-PARTNER_TICKS_KEPT = 8
-"""Partner states older than this many ticks behind its newest are dropped."""
 
 
 class AgentService:
@@ -45,7 +43,7 @@ class AgentService:
         self.agent = RobotAgent(robot, svc.scenario)
         self._cond = threading.Condition()
         self._sensors: m.Sensors | None = None
-        self._partner_states: dict[int, m.RobotState] = {}
+        self._partner_states: ByTick[m.RobotState] = ByTick()
         """The partner's recent states by tick, of its current run (lockstep reads tick k − 1
         exactly; real time the newest)."""
         self._partner_alive = False
@@ -87,14 +85,8 @@ class AgentService:
     def on_partner(self, _key: str, state: m.RobotState) -> None:
         if state.robot != self.partner:
             raise ValueError(f"state of robot {state.robot} on robot {self.partner}'s key")
-        tick = state.header.tick
         with self._cond:
-            states = self._partner_states
-            if states and tick <= max(states):  # the partner's ticks went back: a reset
-                states.clear()
-            states[tick] = state
-            for old in [t for t in states if t < tick - PARTNER_TICKS_KEPT]:
-                del states[old]
+            self._partner_states.add(state.header.tick, state)
             self._cond.notify_all()
 
     def on_partner_alive(self, _key: str, alive: bool) -> None:
@@ -135,13 +127,11 @@ class AgentService:
     def _partner_for(self, tick: int) -> m.RobotState | None:
         """The partner state tick ``tick`` uses: lockstep, the newest from before ``tick``
         (k − 1 once :meth:`_partner_ready`); real time, the latest."""
-        states = self._partner_states
-        if not self._partner_alive or not states:
+        if not self._partner_alive:
             return None
         if self._realtime:
-            return states[max(states)]
-        before = [t for t in states if t < tick]
-        return states[max(before)] if before else None
+            return self._partner_states.newest()
+        return self._partner_states.at_or_before(tick - 1)
 
     def run(self) -> None:
         timeout = self.svc.scenario.sim.lockstep_timeout_s / 2

@@ -1,0 +1,114 @@
+"""The MPC service's lockstep input rule: tick k solves on the states and footsteps of k − 1.
+
+The MPC runs one tick behind the agents, so its solve overlaps theirs. It must take exactly
+tick k − 1 even when a quicker agent's tick-k state is already in, or a run would depend on
+process timing. These tests drive a real :class:`MpcService` (a real session on a real
+router) through its input handlers.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+
+import msgspec
+import pytest
+
+from common import messages as m
+from common.bus import BusConfig
+from common.config import load_scenario
+from common.runtime import Service
+from services.central_mpc.service import MpcService
+from tests.conftest import BusEnv
+from tests.samples import sample
+
+
+@pytest.fixture
+def mpc(bus_env: BusEnv) -> Iterator[MpcService]:
+    config = BusConfig(connect=(bus_env.endpoint,), root=bus_env.root)
+    with Service("central_mpc", load_scenario(), bus_config=config) as svc:
+        service = MpcService(svc)
+        for i in (1, 2):
+            service.on_alive(f"alive/robot_agent.{i}", True)
+        yield service
+
+
+def _header(tick: int, sender: str = "simulator") -> m.Header:
+    return m.Header(stamp=tick / 60, tick=tick, sender=sender, seq=tick)
+
+
+def _clock(tick: int, mode: str = "lockstep", sensing: tuple[bool, bool] = (True, True)) -> m.Clock:
+    return m.Clock(header=_header(tick), mode=mode, sensing=list(sensing))  # type: ignore[arg-type]
+
+
+def _deliver(mpc: MpcService, robot: int, *ticks: int, footsteps: bool = True) -> None:
+    for tick in ticks:
+        header = _header(tick, f"robot_agent.{robot}")
+        if footsteps:
+            steps = msgspec.structs.replace(sample(m.Footsteps), header=header, robot=robot)
+            step = msgspec.structs.replace(steps.steps[0], t_start=float(tick))  # marks the tick
+            mpc.on_footsteps(
+                mpc.svc.keys.footsteps(robot), msgspec.structs.replace(steps, steps=[step])
+            )
+        state = msgspec.structs.replace(sample(m.RobotState), header=header, robot=robot)
+        mpc.on_state(mpc.svc.keys.state(robot), state)
+
+
+def _handled(mpc: MpcService, tick: int, sensing: tuple[bool, bool] = (True, True)) -> None:
+    """As the control loop leaves it after tick ``tick``."""
+    mpc._last_done = tick
+    mpc._sensing_done = list(sensing)
+
+
+def test_lockstep_tick_solves_on_the_states_of_the_previous_tick_not_a_later_one(
+    mpc: MpcService,
+) -> None:
+    for robot in (1, 2):
+        _deliver(mpc, robot, 3, 4, 5)  # both agents already finished tick 5
+    _handled(mpc, 4)
+    basis, sensing = mpc._basis(_clock(5))
+    assert basis == 4 and mpc._ready(basis, sensing)
+    states, footsteps = mpc._inputs(basis)
+    assert {i: s.header.tick for i, s in states.items()} == {1: 4, 2: 4}
+    assert [steps[0].t_start for steps in footsteps.values()] == [4.0, 4.0]
+
+
+def test_lockstep_tick_waits_while_a_state_of_the_previous_tick_is_missing(
+    mpc: MpcService,
+) -> None:
+    _deliver(mpc, 1, 3, 4)
+    _deliver(mpc, 2, 3)
+    _handled(mpc, 4)
+    basis, sensing = mpc._basis(_clock(5))
+    assert not mpc._ready(basis, sensing)  # robot 2's tick 4 not in yet
+    _handled(mpc, 4, sensing=(True, False))  # ... but its sensors were not sent at tick 4
+    basis, sensing = mpc._basis(_clock(5))
+    assert mpc._ready(basis, sensing)
+    assert mpc._inputs(basis)[0][2].header.tick == 3  # its newest from before
+
+
+def test_the_first_tick_solves_on_its_own_states(mpc: MpcService) -> None:
+    basis, sensing = mpc._basis(_clock(0))
+    assert basis == 0 and not mpc._ready(basis, sensing)
+    for robot in (1, 2):
+        _deliver(mpc, robot, 0)
+    assert mpc._ready(basis, sensing)
+    _handled(mpc, 40)  # joining a run mid-way (or after a reset): no k − 1 handled here
+    assert mpc._basis(_clock(7))[0] == 7
+
+
+def test_footsteps_sent_ticks_ago_still_count(mpc: MpcService) -> None:
+    for robot in (1, 2):
+        _deliver(mpc, robot, 10)  # footsteps go out only when they change
+        _deliver(mpc, robot, *range(11, 31), footsteps=False)
+    _handled(mpc, 29)
+    _, footsteps = mpc._inputs(mpc._basis(_clock(30))[0])
+    assert [steps[0].t_start for steps in footsteps.values()] == [10.0, 10.0]
+
+
+def test_real_time_solves_on_the_latest_states(mpc: MpcService) -> None:
+    for robot in (1, 2):
+        _deliver(mpc, robot, 3, 4, 5)
+    basis, _ = mpc._basis(_clock(5, mode="realtime"))
+    assert basis is None
+    states, _ = mpc._inputs(basis)
+    assert {s.header.tick for s in states.values()} == {5}
