@@ -1,12 +1,15 @@
 """Whole deployment, lockstep: simulated seconds per wall second, vs the in-process composition.
 
-``python -m benchmarks.bench_deployment [--ticks N] [--quick]``
+``python -m benchmarks.bench_deployment [--ticks N] [--rounds R] [--quick]``
 
 - **deployment**: ``tandem up`` on the default scenario (router + recorder + planner + MPC +
   two agents + simulator, each its own process, the recorder writing MCAP) — the rate is
   measured from ``sim/truth`` ticks seen by a subscriber, between the first tick and tick N.
 - **in-process**: :class:`services.launcher.composition.Composition` — the same world,
   agents, MPC and planner called in one process, same scenario, same N ticks.
+
+The two are run in ``--rounds`` alternating rounds (default 3) and the medians are
+compared: this machine's speed drifts between runs, the composition's alone by up to ±25 %.
 
 The ratio deployment / in-process is what the bus and the process split cost. Between the
 same two ticks the benchmark also reads each process's CPU time per thread (Linux ``/proc``)
@@ -19,6 +22,7 @@ from __future__ import annotations
 import argparse
 import os
 import signal
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -162,23 +166,39 @@ def main(argv: list[str] | None = None) -> int:
         prog="python -m benchmarks.bench_deployment", description=__doc__
     )
     parser.add_argument("--ticks", type=int, default=1800, help="ticks to measure (60 per sim s)")
-    parser.add_argument("--quick", action="store_true", help="600 ticks")
+    parser.add_argument("--quick", action="store_true", help="600 ticks, one round")
+    parser.add_argument(
+        "--rounds", type=int, default=3, help="alternating deployment/composition runs (median)"
+    )
     args = parser.parse_args(argv)
     ticks = 600 if args.quick else args.ticks
+    rounds = 1 if args.quick else max(1, args.rounds)
     scenario = cfg.load_scenario()
-    bus_rate, startup, cpu = deployment(ticks)
-    local_rate = in_process(scenario, ticks)
+    # Alternate the two and take medians: this machine's speed drifts by ±15 % between runs.
+    runs = []
+    for _ in range(rounds):
+        rate, startup, cpu = deployment(ticks)
+        runs.append((rate, startup, cpu, in_process(scenario, ticks)))
+    bus_rate = statistics.median(r[0] for r in runs)
+    local_rate = statistics.median(r[3] for r in runs)
+    _, startup, cpu, _ = min(runs, key=lambda r: abs(r[0] - bus_rate))  # the median run's
     T = scenario.model.T
     print(machine_summary())
-    print(f"default scenario, lockstep, {ticks} ticks ({ticks / 60:.0f} s of sim time)")
+    print(
+        f"default scenario, lockstep, {ticks} ticks ({ticks / 60:.0f} s of sim time), "
+        f"median of {rounds} alternating rounds"
+    )
     print(
         f"  deployment (7 processes + router, recorded): {bus_rate:6.2f} sim s / wall s"
-        f"  (start-up {startup:.1f} s)"
+        f"  (start-up {startup:.1f} s; rounds: {', '.join(f'{r[0]:.2f}' for r in runs)})"
     )
-    print(f"  in-process composition (no bus):            {local_rate:6.2f} sim s / wall s")
+    print(
+        f"  in-process composition (no bus):            {local_rate:6.2f} sim s / wall s"
+        f"  (rounds: {', '.join(f'{r[3]:.2f}' for r in runs)})"
+    )
     print(f"  ratio deployment / in-process: {bus_rate / local_rate:.2f}")
     cores = os.cpu_count() or 1
-    print(f"  CPU per tick of each process (deployment, {cores} cores), ms:")
+    print(f"  CPU per tick of each process (the median deployment round, {cores} cores), ms:")
     groups = ("Python", "zenoh rx", "zenoh tx", "zenoh other")
     print(f"    {'process':24s} {'all':>6s} " + " ".join(f"{g:>11s}" for g in groups))
     for name in sorted({n for n, _ in cpu}, key=lambda n: -sum(cpu.get((n, g), 0) for g in groups)):
