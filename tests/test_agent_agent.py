@@ -95,3 +95,38 @@ def test_slip_detected_through_table_leaves_state_1_and_modifies_steps(arm):
     assert out.state.rp_error[0] == pytest.approx(-0.03, abs=1e-9)
     assert out.state.fsm_state == 3  # < ε2: follower (robot 1) stops
     assert np.isfinite(out.state.mass_share_std)
+
+
+def _walk_pair(arm, stops: dict[int, int], resumes: dict[int, int], ticks: int):
+    """Step both agents on each other's state of k − 1; ``stops``/``resumes``: robot → the
+    tick before which the command reaches it."""
+    _, agents, odom = make_pair(arm)
+    last: dict[int, RobotState | None] = {1: None, 2: None}
+    walking = []
+    for tick in range(ticks):
+        for i in (1, 2):
+            if stops.get(i) == tick:
+                agents[i].stop("stop command: test")
+            if resumes.get(i) == tick:
+                agents[i].resume()
+        out = {i: agents[i].step(sensors(i, tick, arm, odom[i]), last[3 - i]) for i in (1, 2)}
+        last = {i: out[i].state for i in (1, 2)}
+        walking.append((out[1].state.walking, out[2].state.walking))
+    return agents, walking
+
+
+def test_a_stop_reaching_the_agents_ticks_apart_holds_both_in_the_same_phase(arm):
+    # Whatever the tick, a stop that reaches robot 2 three ticks after robot 1 must not let
+    # one robot stop in double support while the other lifts its next foot.
+    for first in range(40, 90, 2):
+        agents, walking = _walk_pair(arm, {1: first, 2: first + 3}, {}, first + 60)
+        assert all(w1 == w2 for w1, w2 in walking), f"stop at tick {first}"
+        assert agents[1].schedule.plan_time == pytest.approx(agents[2].schedule.plan_time)
+        assert not walking[-1][0]
+
+
+def test_the_pair_resumes_on_the_same_tick_once_both_agents_resumed(arm):
+    agents, walking = _walk_pair(arm, {1: 50, 2: 50}, {2: 100, 1: 104}, 160)
+    assert all(w1 == w2 for w1, w2 in walking)
+    assert walking[-1] == (True, True)
+    assert agents[1].schedule.plan_time == pytest.approx(agents[2].schedule.plan_time)

@@ -110,7 +110,10 @@ class RobotAgent:
         self.schedule = FootstepSchedule(robot, scenario.fsm, self.dt, collides=collides)
         self.compliance = ArmCompliance(self.arm, scenario.arm, self.kp, self.dt, self.q_ref)
         self._hand_ref = hands_midpoint(*self.compliance.hand_refs)
-        self._stop_reason = ""
+        self._stop_wanted = ""
+        """A user stop asked of this agent (its reason), set from the bus at any time."""
+        self._stop_sent = ""
+        """``stop_requested`` of the last state published (tick k − 1)."""
         self._rp = (0.0, 0.0)
         self._relative = (0.0, 0.0, 0.0)
         self._last_odom: tuple[float, Vector] | None = None
@@ -125,10 +128,11 @@ class RobotAgent:
         self.fsm.reset()
 
     def stop(self, reason: str = "stop command") -> None:
-        self._stop_reason = reason
+        """Ask for a user stop; the pair holds from the next tick (see :meth:`step`)."""
+        self._stop_wanted = reason
 
     def resume(self) -> None:
-        self._stop_reason = ""
+        self._stop_wanted = ""
 
     def update_config(self, scenario: Scenario) -> None:
         """Run-time parameters (common.config.RUNTIME_PARAMS['robot_agent'])."""
@@ -191,8 +195,13 @@ class RobotAgent:
             )
             self.fsm.update(self._rp[0])
 
-        # 4. footsteps.
-        reason = self._stop_reason or silent
+        # 4. footsteps. A user stop holds from the tick after either robot's state of k − 1
+        # asked for it (this one's or the partner's): a command reaches the two agents at
+        # different ticks, and holding one tick apart could put one robot in double support
+        # and the other already in its next swing — a step out of phase for good.
+        wanted = self._stop_wanted
+        user_stop = self._stop_sent or (partner.stop_requested if partner is not None else "")
+        reason = user_stop or silent
         if reason:
             self.schedule.hold(reason)
         elif self.schedule.holding:
@@ -223,6 +232,7 @@ class RobotAgent:
             fsm_state=self.fsm.state,
             walking=self.schedule.walking,
             reason=reason,
+            stop_requested=wanted,
             object_pose=list(table),
         )
         steps = Footsteps(
@@ -235,6 +245,7 @@ class RobotAgent:
         arm_cmd = ArmCmd(
             header=hdr, robot=self.robot, joint_targets=self.compliance.joint_targets()
         )
+        self._stop_sent = wanted
         return AgentOutput(state=state, footsteps=steps, arm_cmd=arm_cmd)
 
     def _rest_delta(self, mass: float) -> float:

@@ -17,7 +17,8 @@ from before k). In real time (the clock says so) it takes the partner's latest s
 waits. A partner whose token is gone, or who stays silent, is treated as absent: the agent
 stops walking with both feet down (:mod:`services.robot_agent.schedule`), holds its arms and
 says why in its state's ``reason``.
-``<root>/cmd/stop`` and ``…/resume`` stop and resume walking.
+``<root>/cmd/stop`` and ``…/resume`` stop and resume walking, both agents on the same tick
+(``RobotState.stop_requested``, :meth:`RobotAgent.step`).
 """
 
 from __future__ import annotations
