@@ -112,3 +112,24 @@ def test_real_time_solves_on_the_latest_states(mpc: MpcService) -> None:
     assert basis is None
     states, _ = mpc._inputs(basis)
     assert {s.header.tick for s in states.values()} == {5}
+
+
+def _states_asking(stop: str, tick: int = 4) -> dict[int, m.RobotState]:
+    states = {}
+    for robot in (1, 2):
+        state = msgspec.structs.replace(
+            sample(m.RobotState), header=_header(tick, f"robot_agent.{robot}"), robot=robot
+        )
+        states[robot] = msgspec.structs.replace(state, stop_requested=stop if robot == 2 else "")
+    return states
+
+
+def test_a_user_stop_in_either_state_holds_and_its_end_resumes(mpc: MpcService) -> None:
+    steps = list(sample(m.Footsteps).steps)
+    footsteps = {1: steps, 2: steps}
+    alive = {1: True, 2: True}
+    mpc.control(5 / 60, 5, _states_asking("stop command: test"), footsteps, alive)
+    assert mpc._held is not None and all(c.safe_stop for c in mpc._held)
+    assert mpc.svc.counters["errors"] == 0  # a user stop is no error
+    mpc.control(6 / 60, 6, _states_asking("", tick=5), footsteps, alive)
+    assert mpc._held is None  # solving again

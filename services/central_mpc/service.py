@@ -20,7 +20,9 @@ delay only makes a measured jump (a slip) or a footstep change count one tick la
 Safe stop (hold the CoM, zero velocity, ``safe_stop`` set): a robot silent for more than
 ``mpc.stale_ticks`` ticks, or its agent's liveliness token gone, or a failed solve. The
 reason goes to ``<root>/central_mpc/error`` once per episode; control resumes when the
-inputs return.
+inputs return. A user stop (``cmd/stop``) holds the same way, without an error, on the tick
+the agents hold: from the tick after either agent's state has ``stop_requested`` set (the
+MPC reads no ``cmd/stop`` itself, so it cannot hold a tick before or after them).
 """
 
 from __future__ import annotations
@@ -57,7 +59,6 @@ class MpcService:
         self._done_clock: m.Clock | None = None
         self._held: tuple[ComCommand, ComCommand] | None = None
         self._stop_reason = ""
-        self._user_stop = False
         self._rebuild = False
         keys = svc.keys
         self.cmd_pubs = {i: svc.publisher(keys.com_cmd(i), m.ComCmd) for i in (1, 2)}
@@ -66,8 +67,6 @@ class MpcService:
         for i in (1, 2):
             svc.subscribe(keys.state(i), m.RobotState, self.on_state)
             svc.subscribe(keys.footsteps(i), m.Footsteps, self.on_footsteps)
-        svc.subscribe(keys.stop, m.Stop, self.on_stop)
-        svc.subscribe(keys.resume, m.Resume, self.on_resume)
         svc.bus.watch_liveliness(keys.alive("*"), self.on_alive)
 
     @staticmethod
@@ -103,13 +102,6 @@ class MpcService:
             self._alive[robot] = alive
             self._cond.notify_all()
         self.svc.log.info("agent liveliness", robot=robot, alive=alive)
-
-    def on_stop(self, _key: str, stop: m.Stop) -> None:
-        self._user_stop = True
-        self.svc.log.info("stop command", reason=stop.reason)
-
-    def on_resume(self, _key: str, _resume: m.Resume) -> None:
-        self._user_stop = False
 
     def on_param(self, _name: str, _value: object) -> None:
         self._rebuild = True  # applied between ticks, on the control thread
@@ -195,10 +187,13 @@ class MpcService:
         alive: dict[int, bool],
     ) -> None:
         reason = self._unsafe(tick, states, alive)
+        # A user stop holds on the tick the agents hold: from the tick after either agent's
+        # state says it was asked for one (RobotState.stop_requested; the states are k − 1's).
+        user_stop = next((s.stop_requested for s in states.values() if s.stop_requested), "")
         if reason is None and not (footsteps[1] and footsteps[2]):
             self._stand(stamp, tick, states)  # no plan yet: stand where we are
             return
-        if reason is None and not self._user_stop:
+        if reason is None and not user_stop:
             s1, s2 = states[1], states[2]
             mass = s1.mass_share + s2.mass_share
             out = self.mpc.step(
@@ -215,8 +210,10 @@ class MpcService:
                     self._stop_reason = ""
                 self.svc.counters["solves"] += 1
                 return
-        reason = reason or "stop command"
-        self._safe_stop(stamp, tick, states, reason)
+        if reason is None:
+            self._safe_stop(stamp, tick, states, user_stop, user=True)
+        else:
+            self._safe_stop(stamp, tick, states, reason)
 
     def _unsafe(
         self, tick: int, states: dict[int, m.RobotState], alive: dict[int, bool]
@@ -256,7 +253,13 @@ class MpcService:
         self._hold(stamp, tick, states, safe_stop=False)
 
     def _safe_stop(
-        self, stamp: float, tick: int, states: dict[int, m.RobotState], reason: str
+        self,
+        stamp: float,
+        tick: int,
+        states: dict[int, m.RobotState],
+        reason: str,
+        *,
+        user: bool = False,
     ) -> None:
         """Hold with ``safe_stop`` set; say why once per episode (a user stop is no error)."""
         if not self._hold(stamp, tick, states, safe_stop=True):
@@ -264,7 +267,7 @@ class MpcService:
         self.svc.counters["safe_stop_ticks"] += 1
         if reason != self._stop_reason:
             self._stop_reason = reason
-            if reason == "stop command":
+            if user:
                 self.svc.log.info("holding", reason=reason)
             else:
                 self.svc.reject(self._culprit(reason), b"", f"safe stop: {reason}")
