@@ -38,9 +38,6 @@ class ByTick(Generic[M]):
     def __contains__(self, tick: object) -> bool:
         return tick in self._by_tick
 
-    def __bool__(self) -> bool:
-        return bool(self._by_tick)
-
     def at_or_before(self, tick: int) -> M | None:
         """The newest message of a tick ≤ ``tick``, or None."""
         ticks = [t for t in self._by_tick if t <= tick]
@@ -48,6 +45,3 @@ class ByTick(Generic[M]):
 
     def newest(self) -> M | None:
         return self._by_tick[max(self._by_tick)] if self._by_tick else None
-
-    def clear(self) -> None:
-        self._by_tick.clear()

@@ -50,9 +50,9 @@ class Composition:
         self.agents = {i: RobotAgent(i, s) for i in (1, 2)}
         self.mpc = CentralMpc(s.model, s.mpc, s.gait)
         self.planner = Planner(s)
-        self._states: dict[int, m.RobotState | None] = {1: None, 2: None}
         self._before: dict[int, AgentOutput] | None = None
-        """Each agent's newest output from before this tick (None before the first tick)."""
+        """Each agent's newest output from before this tick (None before the first tick): the
+        partner state an agent steps on, and the MPC's inputs."""
 
     def send_goal(self, goal: tuple[float, float, float]) -> int:
         """Plan from the scenario's start (as the planner does before any state); steps."""
@@ -67,20 +67,20 @@ class Composition:
         w = self.world
         sensors = {i: w.sensors(i) for i in (1, 2)}
         truth = w.truth()
-        previous = dict(self._states)
+        before = self._before or {}
         outs = {}
         for i in (1, 2):
             reading = sensors[i]
             if reading is None:
                 continue  # dropout: no sensors, no agent tick
-            outs[i] = self.agents[i].step(reading, previous[2 if i == 1 else 1])
-            self._states[i] = outs[i].state
+            partner = before.get(2 if i == 1 else 1)
+            outs[i] = self.agents[i].step(reading, partner.state if partner else None)
         plan = None
         com: dict[int, m.ComCmd] = {}
         # The MPC runs one tick behind the agents: each robot's newest state and footsteps
         # from before tick k (k − 1 but after a dropout), tick k's own on the first tick.
-        inputs = self._before if self._before is not None else outs
-        self._before = {**(self._before or {}), **outs}
+        inputs = before if self._before is not None else outs
+        self._before = {**before, **outs}
         if len(outs) == 2 and len(inputs) == 2:
             s1, s2 = inputs[1].state, inputs[2].state
             out = self.mpc.step(
