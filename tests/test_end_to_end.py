@@ -20,8 +20,10 @@ import pytest
 from common import config as cfg
 from common import messages as m
 from services.recorder.analysis import RunReport, analyse
+from services.recorder.reading import iter_run
 from tests.conftest import ROOT, wait_for
 from tests.deployment import Launched
+from tests.rrd import read_rrd
 
 pytestmark = pytest.mark.slow
 SCENARIOS = ROOT / "scenarios"
@@ -114,13 +116,21 @@ def test_the_run_converts_to_rrd_that_rerun_verifies(default_run, tmp_path: Path
         timeout=600,
     )
     assert verify.returncode == 0, verify.stdout + verify.stderr
+    # And it holds the run: the table drawn at every recorded truth, ending where it ended.
+    truths = [
+        m.decode(r.payload, m.Truth) for r in iter_run(run.mcap()) if r.key.endswith("/sim/truth")
+    ]
+    table = read_rrd(rrd)["/world/table"]
+    assert table.sim_time_s == pytest.approx([t.header.stamp for t in truths], abs=1e-9)
+    assert table.columns["Boxes3D:centers"][-1][0][:2] == pytest.approx(
+        truths[-1].table[:2], abs=1e-5
+    )
 
 
 def test_same_scenario_twice_gives_identical_truth(default_run, tmp_path: Path) -> None:
     first, _ = default_run
     second = Run(tmp_path, ["--timeout", "60"])
     second.wait(200)
-    from services.recorder.reading import iter_run
 
     def truths(path: Path) -> list[bytes]:
         return [r.payload for r in iter_run(path) if r.key.endswith("/sim/truth")]
@@ -193,8 +203,6 @@ def test_kill_9_of_an_agent_stops_the_others_safely_and_keeps_the_record(tmp_pat
 
 
 def _read(path: Path, key: str, kind: type[m.Message]) -> list:
-    from services.recorder.reading import iter_run
-
     return [m.decode(r.payload, kind) for r in iter_run(path) if r.key == key]
 
 

@@ -1,0 +1,172 @@
+"""The Rerun scene of a run: what each message becomes, read back from the saved ``.rrd``.
+
+Two seconds of the default scenario from the in-process composition (real MuJoCo, agents,
+MPC) go through :class:`common.rerun_mapping.RerunMapper` into a file, which Rerun's own
+chunk reader reads back.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import msgspec
+import numpy as np
+import pytest
+
+from common import config as cfg
+from common import messages as m
+from common.keys import Keys
+from common.rerun_mapping import RerunMapper
+from services.launcher.composition import Composition, TickRecord
+from services.recorder.rerun_sink import RerunTarget, open_stream
+from tests.rrd import Entity, read_rrd
+
+TICKS = 120
+OUTSIDE_TICK = 50
+"""The tick whose robot 1 ZMP the test marks as outside its support polygon."""
+KEYS = Keys()
+GREEN, RED = 0x00C800FF, 0xE60000FF
+"""The ZMP marker's colours packed as Rerun stores them (RGBA)."""
+
+
+class Logged(msgspec.Struct):
+    scenario: cfg.Scenario
+    records: list[TickRecord]
+    path: m.Path
+    error: m.Error
+    scene: dict[str, Entity]
+
+
+@pytest.fixture(scope="module")
+def logged(tmp_path_factory: pytest.TempPathFactory) -> Logged:
+    scenario = cfg.load_scenario()
+    comp = Composition(scenario)
+    start, goal = scenario.world.start, scenario.world.goal
+    assert goal is not None
+    comp.send_goal((goal.x, goal.y, goal.yaw))
+    records = comp.run(TICKS)
+    bad = records[OUTSIDE_TICK].truth
+    robots = [msgspec.structs.replace(bad.robots[0], zmp_in_support=False), bad.robots[1]]
+    records[OUTSIDE_TICK].truth = msgspec.structs.replace(bad, robots=robots)
+
+    plan = comp.planner.plan((start.x, start.y, start.yaw), (goal.x, goal.y, goal.yaw))
+    path = m.Path(
+        header=m.Header(stamp=0.0, tick=0, sender="planner", seq=0),
+        poses=[list(p) for p in plan.poses],
+        cost_s=plan.cost_s,
+        expansions=plan.expansions,
+        goal=m.Goal(x=goal.x, y=goal.y, yaw=goal.yaw),
+    )
+    error = m.Error(
+        header=m.Header(stamp=1.0, tick=60, sender="central_mpc", seq=0),
+        service="central_mpc",
+        key=KEYS.state(1),
+        reason="field `com`: expected an array of length 3",
+    )
+
+    rrd = tmp_path_factory.mktemp("rerun") / "run.rrd"
+    rec = open_stream(RerunTarget("save", str(rrd)), recording_id="test")
+    assert rec is not None
+    mapper = RerunMapper(rec, KEYS)
+    mapper.log_scenario(scenario)
+    mapper.log(KEYS.planner_path, path)
+    for r in records:
+        mapper.log(KEYS.truth, r.truth)
+        for i, state in r.states.items():
+            mapper.log(KEYS.state(i), state)
+        if r.plan is not None:
+            mapper.log(KEYS.mpc_plan, r.plan)
+    mapper.log(KEYS.error("central_mpc"), error)
+    rec.flush()
+    rec.disconnect()
+    return Logged(scenario, records, path, error, read_rrd(Path(rrd)))
+
+
+def close(drawn: list, expected: list) -> None:
+    """Rerun stores positions as float32."""
+    np.testing.assert_allclose(np.array(drawn), np.array(expected), rtol=0, atol=1e-5)
+
+
+def _scalars(entity: Entity) -> list[float]:
+    return [v[0] for v in entity.columns["Scalars:scalars"]]
+
+
+def test_the_map_is_static_with_every_obstacle(logged: Logged) -> None:
+    world = logged.scenario.world
+    boxes = [o for o in world.obstacles if isinstance(o, cfg.Box)]
+    cylinders = [o for o in world.obstacles if isinstance(o, cfg.Cylinder)]
+    scene = logged.scene
+    assert scene["/world/floor"].static
+    drawn = scene["/world/obstacles/boxes"]
+    assert drawn.static
+    close(drawn.columns["Boxes3D:centers"][0], [[b.x, b.y, b.height / 2] for b in boxes])
+    if cylinders:
+        assert len(scene["/world/obstacles/cylinders"].columns["Cylinders3D:centers"][0]) == len(
+            cylinders
+        )
+
+
+def test_every_truth_draws_the_table_and_both_torsos_at_its_sim_time(logged: Logged) -> None:
+    truths = [r.truth for r in logged.records]
+    stamps = [t.header.stamp for t in truths]
+    table = logged.scene["/world/table"]
+    assert table.sim_time_s == pytest.approx(stamps, abs=1e-9)
+    close([c[0] for c in table.columns["Boxes3D:centers"]], [[*t.table[:2], 0.25] for t in truths])
+    assert [a[0]["angle"] for a in table.columns["Boxes3D:rotation_axis_angles"]] == pytest.approx(
+        [t.table[2] for t in truths], abs=1e-5
+    )
+    for i in (1, 2):
+        torso = logged.scene[f"/world/robot{i}/torso"]
+        assert torso.sim_time_s == pytest.approx(stamps, abs=1e-9)
+        close(
+            [c[0] for c in torso.columns["Boxes3D:centers"]], [t.robots[i - 1].com for t in truths]
+        )
+        feet = logged.scene[f"/world/robot{i}/feet"].columns["Boxes3D:centers"]
+        assert [len(f) for f in feet] == [len(t.robots[i - 1].feet) for t in truths]
+
+
+def test_the_zmp_marker_is_green_inside_the_support_and_red_outside(logged: Logged) -> None:
+    colors = [c[0] for c in logged.scene["/world/robot1/zmp"].columns["Points3D:colors"]]
+    expected = [GREEN] * TICKS
+    expected[OUTSIDE_TICK] = RED
+    assert colors == expected
+    measured = _scalars(logged.scene["/plots/zmp/robot1/measured_x"])
+    assert measured == pytest.approx([r.truth.robots[0].zmp[0] for r in logged.records])
+
+
+def test_the_plots_follow_the_agents_states_and_the_mpc_plan(logged: Logged) -> None:
+    records, scene = logged.records, logged.scene
+    for i in (1, 2):
+        states = [r.states[i] for r in records]
+        assert _scalars(scene[f"/plots/fsm/robot{i}"]) == [s.fsm_state for s in states]
+        assert _scalars(scene[f"/plots/mass/share_robot{i}"]) == pytest.approx(
+            [s.mass_share for s in states]
+        )
+        plans = [r.plan for r in records if r.plan is not None]
+        assert len(plans) == TICKS
+        assert _scalars(scene[f"/plots/zmp/robot{i}/reference"]) == pytest.approx(
+            [p.zmp_ref[i - 1][0] for p in plans]
+        )
+    assert _scalars(scene["/plots/mpc/solve_time"]) == pytest.approx(
+        [r.plan.solve_time_s for r in records if r.plan is not None]
+    )
+    true_distance = [
+        math.dist(r.truth.robots[0].com[:2], r.truth.robots[1].com[:2]) for r in records
+    ]
+    assert _scalars(scene["/plots/com_distance/true"]) == pytest.approx(true_distance)
+
+
+def test_the_path_and_the_goal_are_drawn_and_errors_are_logged_as_text(logged: Logged) -> None:
+    scene = logged.scene
+    strip = scene["/world/path"].columns["LineStrips3D:strips"][0][0]
+    assert len(strip) == len(logged.path.poses)
+    assert strip[-1][:2] == pytest.approx(logged.path.poses[-1][:2], abs=1e-5)
+    goal = logged.scenario.world.goal
+    assert goal is not None
+    assert scene["/world/goal"].columns["Points3D:positions"][-1][0][:2] == pytest.approx(
+        [goal.x, goal.y], abs=1e-5
+    )
+    ((text,),) = scene["/log/errors"].columns["TextLog:text"]
+    assert logged.error.key in text and logged.error.reason in text
+    assert scene["/log/errors"].sim_time_s == [1.0]
