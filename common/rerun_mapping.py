@@ -61,7 +61,8 @@ class RerunMapper:
     def __init__(self, stream: rr.RecordingStream, keys: Keys | None = None) -> None:
         self.rec = stream
         self.keys = keys or Keys()
-        self._mass_estimates: dict[int, float] = {}
+        self._mass_shares: dict[int, tuple[int, float]] = {}
+        """Each robot's newest (tick, mass share)."""
 
     # -- static scene ------------------------------------------------------------------------
 
@@ -179,10 +180,12 @@ class RerunMapper:
     def _state(self, _key: str, msg: m.RobotState) -> None:
         self.rec.log(f"plots/fsm/robot{msg.robot}", rr.Scalars(msg.fsm_state))
         self.rec.log(f"plots/com_distance/rp_error_robot{msg.robot}", rr.Scalars(msg.rp_error[0]))
-        self._mass_estimates[msg.robot] = msg.mass_share
         self.rec.log(f"plots/mass/share_robot{msg.robot}", rr.Scalars(msg.mass_share))
-        if len(self._mass_estimates) == 2:
-            self.rec.log("plots/mass/estimated", rr.Scalars(sum(self._mass_estimates.values())))
+        # The pair's estimate (both robots' eq. 29 shares summed) once per tick, when both are in.
+        self._mass_shares[msg.robot] = (msg.header.tick, msg.mass_share)
+        other = self._mass_shares.get(2 if msg.robot == 1 else 1)
+        if other is not None and other[0] == msg.header.tick:
+            self.rec.log("plots/mass/estimated", rr.Scalars(msg.mass_share + other[1]))
 
     def _plan(self, _key: str, msg: m.MpcPlan) -> None:
         for i in (1, 2):

@@ -148,6 +148,9 @@ def test_the_plots_follow_the_agents_states_and_the_mpc_plan(logged: Logged) -> 
         assert _scalars(scene[f"/plots/zmp/robot{i}/reference"]) == pytest.approx(
             [p.zmp_ref[i - 1][0] for p in plans]
         )
+    assert _scalars(scene["/plots/mass/estimated"]) == pytest.approx(
+        [r.states[1].mass_share + r.states[2].mass_share for r in records]
+    )
     assert _scalars(scene["/plots/mpc/solve_time"]) == pytest.approx(
         [r.plan.solve_time_s for r in records if r.plan is not None]
     )
