@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from common.config import load_scenario
 from common.messages import ArmCmd, ComCmd, Footstep, header
-from common.pair import robot_pose
 from services.simulator.sim import SimWorld
 
 
@@ -13,9 +12,9 @@ def default_world() -> SimWorld:
 
 
 def start_poses(world: SimWorld) -> dict[int, tuple[float, float, float]]:
-    sc = world.scenario
-    c = (sc.world.start.x, sc.world.start.y, sc.world.start.yaw)
-    return {r: robot_pose(c, sc.model.L, r) for r in (1, 2)}
+    """Each robot's CoM x, y (m) and torso yaw (rad) as the world starts (at rest)."""
+    robots = world.truth().robots
+    return {r: (robots[r - 1].com[0], robots[r - 1].com[1], robots[r - 1].yaw) for r in (1, 2)}
 
 
 def com_cmd(

@@ -82,10 +82,10 @@ def default_run() -> tuple[Scenario, Composition, list[TickRecord]]:
 def test_default_scenario_reaches_goal_stably(default_run) -> None:
     s, c, recs = default_run
     _check_walk(s, c, recs)
-    # Synchronized walk: apart from the start (the pair settles from L to its planned
-    # rest separation) the FSM stays in state 1 or its mild states.
+    # Synchronized walk: the pair starts at rest at its planned separation, and the FSM
+    # stays in state 1 (no synchronization error) on every tick of both robots.
     states = np.array([[st.fsm_state for st in rec.states.values()] for rec in recs])
-    assert not np.isin(states, (3, 5)).any()
+    assert (states == 1).all(), np.unique(states, return_counts=True)
 
 
 @pytest.mark.slow

@@ -55,6 +55,7 @@ from common.messages import (
     SlipCmd,
     Truth,
 )
+from common.model import rest_delta_xc
 from common.robot_model import ARM_JOINTS
 from services.simulator import faults as faults_mod
 from services.simulator.feet import FootPose, foot_pose, split_by_side
@@ -167,20 +168,29 @@ class SimWorld:
         return float(self.model.body_mass[self.index.payload])
 
     def reset(self) -> None:
-        """Back to the scenario's start: robots at their start poses, nominal arms, tick 0."""
+        """Back to the scenario's start: the pair at rest at its start, nominal arms, tick 0."""
         sc = self.scenario
         mujoco.mj_resetData(self.model, self.data)
         center = (sc.world.start.x, sc.world.start.y, sc.world.start.yaw)
+        # The pair starts at rest: feet L apart, CoMs leaning back by the rest Δx_c of the
+        # carried mass (common.model.rest_delta_xc), where the MPC holds a standing pair.
+        mpc = sc.mpc
+        lean = rest_delta_xc(
+            sc.model,
+            self._table_mass + sc.world.payload,
+            (mpc.e_minus, mpc.e_plus) if mpc.use_delta_bounds else None,
+        )
         self._robots: dict[int, _RobotState] = {}
         for robot in pair.ROBOTS:
-            x, y, yaw = pair.robot_pose(center, sc.model.L, robot)
+            fx, fy, yaw = pair.robot_pose(center, sc.model.L, robot)
+            x, y, _ = pair.robot_pose(center, sc.model.L + lean, robot)
             ri = self.index.robots[robot]
             self.data.qpos[ri.base_qpos] = (x, y, yaw)
             c, s = math.cos(yaw), math.sin(yaw)
             half = 0.5 * sc.gait.foot_separation
             rest = {
-                "left": FootPose(x - s * half, y + c * half, 0.0, yaw, True),
-                "right": FootPose(x + s * half, y - c * half, 0.0, yaw, True),
+                "left": FootPose(fx - s * half, fy + c * half, 0.0, yaw, True),
+                "right": FootPose(fx + s * half, fy - c * half, 0.0, yaw, True),
             }
             self._robots[robot] = _RobotState(
                 com_ref=np.array([x, y]),
