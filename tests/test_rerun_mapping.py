@@ -8,6 +8,7 @@ chunk reader reads back.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from pathlib import Path
 
 import msgspec
@@ -30,7 +31,8 @@ GREEN, RED = 0x00C800FF, 0xE60000FF
 """The ZMP marker's colours packed as Rerun stores them (RGBA)."""
 
 
-class Logged(msgspec.Struct):
+@dataclass
+class Logged:
     scenario: cfg.Scenario
     records: list[TickRecord]
     path: m.Path
