@@ -1,4 +1,5 @@
-"""The agent service's lockstep input rule: tick k uses its partner's state of tick k − 1.
+"""The agent service's lockstep input rule (tick k uses its partner's state of tick k − 1)
+and its restart on a simulator reset.
 
 A quicker partner may already have published tick k when this agent starts tick k; taking
 that one would make a run depend on process timing. These tests drive a real
@@ -17,6 +18,7 @@ from common.bus import BusConfig
 from common.config import load_scenario
 from common.runtime import Service
 from services.robot_agent.service import AgentService
+from services.simulator.sim import SimWorld
 from tests.conftest import BusEnv
 from tests.samples import sample
 
@@ -76,3 +78,17 @@ def test_real_time_uses_the_partner_latest_state(agent: AgentService) -> None:
     assert agent._partner_ready(5)
     used = agent._partner_for(5)
     assert used is not None and used.header.tick == 5
+
+
+def test_a_user_stop_still_holds_after_a_simulator_reset(agent: AgentService) -> None:
+    agent.agent.stop("stop command: hold")
+    before = agent.agent
+    agent.restart_agent(0)
+    assert agent.agent is not before  # the new run starts from a fresh agent
+    world = SimWorld(load_scenario())
+    reading = world.sensors(1)
+    assert reading is not None
+    out = agent.agent.step(reading, None)
+    assert out.state.stop_requested == "stop command: hold"  # the pair keeps holding
+    agent.agent.resume()
+    assert agent.agent.step(world.sensors(1), None).state.stop_requested == ""

@@ -134,6 +134,11 @@ class RobotAgent:
     def resume(self) -> None:
         self._stop_wanted = ""
 
+    @property
+    def stop_wanted(self) -> str:
+        """The reason of the user stop asked of this agent, "" when none is."""
+        return self._stop_wanted
+
     def update_config(self, scenario: Scenario) -> None:
         """Run-time parameters (common.config.RUNTIME_PARAMS['robot_agent'])."""
         self.scenario = scenario

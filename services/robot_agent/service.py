@@ -117,6 +117,17 @@ class AgentService:
 
     # -- control loop (main thread) ----------------------------------------------------------
 
+    def restart_agent(self, tick: int) -> None:
+        """A fresh agent for the simulator's new run (it was reset to ``tick``).
+
+        A user stop still holds: a reset is not a resume.
+        """
+        self.svc.log.info("simulator reset", tick=tick)
+        stop = self.agent.stop_wanted
+        self.agent = RobotAgent(self.robot, self.svc.scenario)
+        if stop:
+            self.agent.stop(stop)
+
     def _partner_ready(self, tick: int) -> bool:
         """Partner's state of tick − 1 is in, or none will come (gone, or its sensors dropped)."""
         if self._realtime:
@@ -147,8 +158,7 @@ class AgentService:
                 assert sensors is not None
                 tick = sensors.header.tick
                 if tick < self._last_done:  # the simulator was reset
-                    self.svc.log.info("simulator reset", tick=tick)
-                    self.agent = RobotAgent(self.robot, self.svc.scenario)
+                    self.restart_agent(tick)
                 self._cond.wait_for(lambda t=tick: self._partner_ready(t), timeout)
                 partner = self._partner_for(tick)
                 self._last_done = tick
