@@ -174,6 +174,16 @@ class Bus:
         self._declared.append(sub)
         return sub
 
+    def fifo(self, key: str, capacity: int) -> zenoh.Subscriber:
+        """Every sample on ``key``, queued by zenoh for a reader thread (``try_recv``/``recv``).
+
+        No Python runs on zenoh's receiving thread; a full queue makes zenoh wait (the
+        publishers block, as under congestion), so no sample is dropped (the recorder).
+        """
+        sub = self.session.declare_subscriber(key, zenoh.handlers.FifoChannel(capacity))
+        self._declared.append(sub)
+        return sub
+
     def latest(self, key: str, kind: type[M]) -> Latest[M]:
         """The most recent message on ``key``, kept by zenoh (no Python code per message).
 

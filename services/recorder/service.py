@@ -2,12 +2,13 @@
 
 ``tandem record --out runs/ [--rerun spawn|connect URL|serve|save FILE|none]``
 
-Zenoh's callback only enqueues ``(key, payload, time)``; a writer thread drains the queue
-into :class:`~services.recorder.mcap_run.RunWriter`, which closes a chunk at least every
+Samples wait in zenoh's own FIFO (no Python runs on zenoh's receiving thread per message;
+a full FIFO makes zenoh wait, it never drops); a writer thread takes them from there into
+:class:`~services.recorder.mcap_run.RunWriter`, which closes a chunk at least every
 ``--flush-interval`` seconds. Liveliness changes are recorded too, as
 ``{"alive": true|false}`` on the ``<root>/alive/<service>`` key. On SIGINT/SIGTERM the
-subscription is closed first, the queue drained, the loss counts written, and the file
-finished.
+writer empties both queues, the subscription is closed, the loss counts are written and the
+file finished.
 """
 
 from __future__ import annotations
@@ -21,8 +22,6 @@ import sys
 import threading
 import time
 from pathlib import Path
-
-import zenoh
 
 from common import config as cfg
 from common.runtime import Service
@@ -69,6 +68,12 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
     return parser
 
 
+SAMPLE_QUEUE = 1 << 16
+"""Samples zenoh holds for the writer thread (:meth:`common.bus.Bus.fifo`)."""
+IDLE_POLL_S = 0.005
+"""How long the writer sleeps when nothing is queued, s."""
+
+
 class Recorder:
     """Bus → queue → MCAP (+ Rerun). Construct, :meth:`start`, then :meth:`close`."""
 
@@ -98,39 +103,50 @@ class Recorder:
         self._thread = threading.Thread(target=self._drain, name="mcap-writer", daemon=True)
 
     def start(self) -> None:
+        self._sub = self.svc.bus.fifo(self.svc.keys.everything, SAMPLE_QUEUE)
         self._thread.start()
-        self._sub = self.svc.bus.subscribe_raw(self.svc.keys.everything, self._on_sample)
         self._alive = self.svc.bus.watch_liveliness(self.svc.keys.alive_all, self._on_alive)
         self.svc.log.info("recording", file=str(self.path))
-
-    def _on_sample(self, sample: zenoh.Sample) -> None:
-        self._queue.put((str(sample.key_expr), sample.payload.to_bytes(), time.time_ns()))
 
     def _on_alive(self, key: str, alive: bool) -> None:
         self._queue.put((key, json.dumps({"alive": alive}).encode(), time.time_ns()))
 
     def _drain(self) -> None:
+        idle = min(IDLE_POLL_S, self.writer.flush_interval_s / 4)
         while True:
+            sample = self._sub.try_recv()
+            if sample is not None:
+                self._record(str(sample.key_expr), sample.payload.to_bytes(), time.time_ns())
+                continue
             try:
-                item = self._queue.get(timeout=self.writer.flush_interval_s / 2)
+                item = self._queue.get_nowait()
             except queue.Empty:
                 self.writer.maybe_flush()
+                time.sleep(idle)
                 continue
-            if item is None:
+            if item is None:  # stopping: what zenoh still holds is written, then done
+                while (sample := self._sub.try_recv()) is not None:
+                    self._record(str(sample.key_expr), sample.payload.to_bytes(), time.time_ns())
                 return
-            key, payload, t_ns = item
-            self.writer.write(key, payload, t_ns)
-            self.svc.counters["recorded"] += 1
-            if self.rerun is not None:
-                self.rerun.submit(key, payload)
+            self._record(*item)
+
+    def _record(self, key: str, payload: bytes, t_ns: int) -> None:
+        self.writer.write(key, payload, t_ns)
+        self.svc.counters["recorded"] += 1
+        if self.rerun is not None:
+            self.rerun.submit(key, payload)
 
     def close(self) -> None:
         """Stop listening, write what is queued, finish the file."""
-        for entity in (getattr(self, "_sub", None), getattr(self, "_alive", None)):
-            if entity is not None:
-                entity.undeclare()
+        alive = getattr(self, "_alive", None)
+        if alive is not None:
+            alive.undeclare()
         self._queue.put(None)
-        self._thread.join()
+        if self._thread.is_alive():
+            self._thread.join()
+        sub = getattr(self, "_sub", None)
+        if sub is not None:
+            sub.undeclare()
         self.writer.close()
         lost = self.writer.loss.total_lost
         self.svc.log.info("run written", file=str(self.path), messages=self.writer.count, lost=lost)
