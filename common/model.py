@@ -30,7 +30,7 @@ from typing import Literal
 import numpy as np
 import numpy.typing as npt
 
-from common.config import ModelConfig
+from common.config import ModelConfig, Scenario
 
 Array = npt.NDArray[np.float64]
 Axis = Literal["sagittal", "lateral"]
@@ -207,3 +207,11 @@ def rest_delta_xc(cfg: ModelConfig, m0: float, bounds: tuple[float, float] | Non
     if bounds is not None:
         delta = min(max(delta, bounds[0]), bounds[1])
     return delta
+
+
+def planned_rest_delta_xc(scenario: Scenario, m0: float) -> float:
+    """The rest Δx_c the central MPC plans for a standing pair carrying m0 (kg), m:
+    :func:`rest_delta_xc` clipped by eq. 20's bounds when the scenario's MPC uses them."""
+    mpc = scenario.mpc
+    bounds = (mpc.e_minus, mpc.e_plus) if mpc.use_delta_bounds else None
+    return rest_delta_xc(scenario.model, m0, bounds)

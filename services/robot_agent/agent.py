@@ -34,7 +34,7 @@ from common.messages import (
     Sensors,
     header,
 )
-from common.model import rest_delta_xc
+from common.model import planned_rest_delta_xc
 from common.robot_model import NOMINAL_Q, servo_gains
 from common.world_map import WorldMap
 from services.robot_agent.compliance import ArmCompliance, q_reference
@@ -257,9 +257,7 @@ class RobotAgent:
         """Planned rest Δx_c for a carried mass (kg), m, cached per 10 g."""
         key = round(max(mass, 0.0), 2)
         if key not in self._rest_cache:
-            mpc = self.scenario.mpc
-            bounds = (mpc.e_minus, mpc.e_plus) if mpc.use_delta_bounds else None
-            self._rest_cache[key] = rest_delta_xc(self.scenario.model, key, bounds)
+            self._rest_cache[key] = planned_rest_delta_xc(self.scenario, key)
         return self._rest_cache[key]
 
     def _odometry(self, t: float, odom: Sequence[float]) -> tuple[list[float], list[float]]:

@@ -55,7 +55,7 @@ from common.messages import (
     SlipCmd,
     Truth,
 )
-from common.model import rest_delta_xc
+from common.model import planned_rest_delta_xc
 from common.robot_model import ARM_JOINTS
 from services.simulator import faults as faults_mod
 from services.simulator.feet import FootPose, foot_pose, split_by_side
@@ -173,13 +173,8 @@ class SimWorld:
         mujoco.mj_resetData(self.model, self.data)
         center = (sc.world.start.x, sc.world.start.y, sc.world.start.yaw)
         # The pair starts at rest: feet L apart, CoMs leaning back by the rest Δx_c of the
-        # carried mass (common.model.rest_delta_xc), where the MPC holds a standing pair.
-        mpc = sc.mpc
-        lean = rest_delta_xc(
-            sc.model,
-            self._table_mass + sc.world.payload,
-            (mpc.e_minus, mpc.e_plus) if mpc.use_delta_bounds else None,
-        )
+        # carried mass, where the MPC holds a standing pair.
+        lean = planned_rest_delta_xc(sc, self._table_mass + sc.world.payload)
         self._robots: dict[int, _RobotState] = {}
         for robot in pair.ROBOTS:
             fx, fy, yaw = pair.robot_pose(center, sc.model.L, robot)
