@@ -108,7 +108,7 @@ def solvers(mc: ModelConfig, cfg: MpcConfig, axis: str) -> dict[str, Callable]:
             state["osqp"] = o
         o = state["osqp"]
         o.update(q=d.c, l=lo, u=hi)  # type: ignore[attr-defined]
-        r = o.solve()  # type: ignore[attr-defined]
+        r = o.solve(raise_error=True)  # type: ignore[attr-defined]
         if r.info.status_val not in (1, 2):
             raise RuntimeError(f"OSQP: {r.info.status}")
         return r.x

@@ -70,7 +70,7 @@ def test_piqp_matches_osqp_and_proxqp_with_active_delta_bounds(Q_d):
         hi,
         **OSQP_TIGHT,
     )
-    z_osqp = o.solve().x
+    z_osqp = o.solve(raise_error=True).x
 
     # ProxQP dense, same data
     n = d.P.shape[0]
@@ -95,9 +95,11 @@ def test_piqp_matches_osqp_and_proxqp_with_active_delta_bounds(Q_d):
         sp.vstack([d.A[:, :n], G], "csc"),
         np.concatenate([d.b, d.h_l[nr : 2 * nr]]),
         np.concatenate([d.b, d.h_u[:nr]]),
-        **OSQP_TIGHT,
+        # without the slack columns OSQP does not reach 1e-11 in 200,000 iterations; at 1e-9
+        # it converges and polishes
+        **{**OSQP_TIGHT, "eps_abs": 1e-9, "eps_rel": 1e-9},
     )
-    assert np.abs(hard.solve().x - z_prox[:n]).max() <= 1e-6 * scale
+    assert np.abs(hard.solve(raise_error=True).x - z_prox[:n]).max() <= 1e-6 * scale
 
     # the controller's condensed active-set solve of the same problem agrees too
     fast = AxisMpc(ModelConfig(), cfg, "sagittal").solve(x0, ref)
