@@ -130,3 +130,17 @@ def test_the_pair_resumes_on_the_same_tick_once_both_agents_resumed(arm):
     assert all(w1 == w2 for w1, w2 in walking)
     assert walking[-1] == (True, True)
     assert agents[1].schedule.plan_time == pytest.approx(agents[2].schedule.plan_time)
+
+
+@pytest.mark.parametrize("received_at", [0, 7, 30])
+def test_a_received_plan_takes_effect_at_its_stamp_plus_the_apply_delay(arm, received_at):
+    """However late it arrived within the delay, on the same tick (and at once after it)."""
+    sc = load_scenario()
+    agent = RobotAgent(1, sc, arm=arm, collides=lambda x, y, yaw: False)
+    odom = robot_pose((sc.world.start.x, sc.world.start.y, sc.world.start.yaw), sc.model.L, 1)
+    due = max(received_at, round(sc.fsm.plan_apply_delay / DT))
+    for tick in range(due + 3):
+        if tick == received_at:
+            agent.receive_plan(nominal(robot=1), stamp=0.0)
+        out = agent.step(sensors(1, tick, arm, odom), None)
+        assert bool(out.footsteps.steps) == (tick >= due), tick

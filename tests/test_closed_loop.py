@@ -42,9 +42,7 @@ def _run_to_goal(
     c = Composition(scenario)
     g = scenario.world.goal
     assert g is not None
-    c.send_goal((g.x, g.y, g.yaw))
-    sched = c.agents[1].schedule
-    plan_end = sched.start_time + sched._steps[-1].nominal.t_end
+    plan_end = c.send_goal((g.x, g.y, g.yaw))
     ticks = math.ceil((plan_end + slack_s) / scenario.model.T)
     return c, c.run(ticks, on_tick)
 
@@ -113,9 +111,7 @@ def test_default_scenario_slip_of_robot_2_recovers() -> None:
     c = Composition(s)
     comp["c"] = c
     g = s.world.goal
-    c.send_goal((g.x, g.y, g.yaw))
-    sched = c.agents[1].schedule
-    plan_end = sched.start_time + sched._steps[-1].nominal.t_end
+    plan_end = c.send_goal((g.x, g.y, g.yaw))
     recs = c.run(math.ceil((plan_end + 3.0) / s.model.T), on_tick)
     assert "left" in events and events["left"] - events["slipped"] < 0.5, events
     # back in state 1 within a few steps (5 steps of gait.step_duration)

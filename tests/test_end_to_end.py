@@ -19,6 +19,7 @@ import pytest
 
 from common import config as cfg
 from common import messages as m
+from services.launcher.composition import Composition
 from services.recorder.analysis import RunReport, analyse
 from services.recorder.reading import iter_run
 from tests.conftest import ROOT, wait_for
@@ -139,6 +140,28 @@ def test_same_scenario_twice_gives_identical_truth(default_run, tmp_path: Path) 
     n = min(len(a), len(b))
     assert n >= 600, f"only {n} common ticks"
     assert a[:n] == b[:n]
+
+
+def test_the_deployment_runs_exactly_the_in_process_composition(default_run) -> None:
+    """Same controllers, same order, same data: the bus changes nothing, tick for tick.
+
+    The composition (services/launcher/composition.py) is what the closed-loop tests and the
+    deployment benchmark's peer run; this pins that they stand for the deployment. It also
+    covers the start the composition shares with it: the plan takes effect
+    ``fsm.plan_apply_delay`` after its stamp and the MPC stands until then.
+    """
+    run, _ = default_run
+    report = analyse(run.mcap(), keep=True)
+    composition = Composition(cfg.load_scenario())
+    goal = report.goal
+    assert goal is not None
+    composition.send_goal(goal)
+    for tick, recorded in enumerate(report.truth):
+        truth = composition.tick().truth
+        assert truth.header.tick == recorded.header.tick == tick
+        assert [r.com for r in truth.robots] == [r.com for r in recorded.robots], tick
+        assert truth.table == recorded.table, tick
+    assert report.fsm_states_seen == {1}, report.lines()  # in sync from the first tick
 
 
 def test_heavy_payload_mass_estimate_converges_and_the_mpc_uses_it(tmp_path: Path) -> None:

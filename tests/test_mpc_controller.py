@@ -116,6 +116,26 @@ def test_hold_returns_zero_velocity_safe_stop():
         np.testing.assert_allclose(c.com_vel, 0.0)
 
 
+def test_standing_holds_the_first_reading_and_the_walk_starts_from_it():
+    """A stand keeps the MPC's state: later noisy readings do not move the held CoMs, and
+    the first solve continues from where the robots stood, not from a fresh reading."""
+    mc, cfg = ModelConfig(), MpcConfig()
+    ctl = CentralMpc(mc, cfg)
+    p1, p2 = pair_at(0.0)
+    off = rest_shift(ctl)
+    s1, s2 = steps_at(p1[0] + off[0], p1[1]), steps_at(p2[0] + off[1], p2[1])
+    noise = np.array([0.004, -0.003])  # a 2σ odometry reading, well below jump_threshold
+    for k in range(3):
+        cmds = ctl.stand(p1, np.array(p2[:2]) + (noise if k else 0.0), k * mc.T)
+        for c, p in zip(cmds, (p1, p2), strict=True):
+            assert not c.safe_stop
+            np.testing.assert_allclose(c.com, p[:2])
+            np.testing.assert_allclose(c.com_vel, 0.0)
+    out = ctl.step(p1, np.array(p2[:2]) + noise, s1, s2, 1.0, 3 * mc.T)
+    for c, p in zip(out.commands, (p1, p2), strict=True):
+        np.testing.assert_allclose(c.com, p[:2], atol=1e-6)  # at rest: it stays
+
+
 def test_state_outside_the_delta_bound_is_solved_not_safe_stopped():
     # Δx_c = 0 now, eq. 20 asks 3-4 cm: infeasible as a hard bound at k+1, soft here
     cfg = MpcConfig(zmp_constraints=True, e_minus=0.03, e_plus=0.04)

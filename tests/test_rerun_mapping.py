@@ -146,7 +146,10 @@ def test_the_plots_follow_the_agents_states_and_the_mpc_plan(logged: Logged) -> 
             [s.mass_share for s in states]
         )
         plans = [r.plan for r in records if r.plan is not None]
-        assert len(plans) == TICKS
+        # the agents take the plan at its stamp + plan_apply_delay, the MPC (one tick
+        # behind) solves from the tick after; it stands before, with no plan to draw
+        first = round(logged.scenario.fsm.plan_apply_delay / logged.scenario.model.T) + 1
+        assert [p.header.tick for p in plans] == list(range(first, TICKS))
         assert _scalars(scene[f"/plots/zmp/robot{i}/reference"]) == pytest.approx(
             [p.zmp_ref[i - 1][0] for p in plans]
         )

@@ -296,13 +296,32 @@ class CentralMpc:
         )
         return ControlOutput(commands=cmds, plan=plan)
 
+    def stand(
+        self, com1: npt.ArrayLike, com2: npt.ArrayLike, t: float
+    ) -> tuple[ComCommand, ComCommand]:
+        """No footsteps to walk: hold both CoMs still where the MPC's state has them.
+
+        The measured CoMs (x, y, m, world) at sim time ``t`` (s) go through the state update
+        of :meth:`step`: the first becomes the state, later ones feed the drift estimate (or
+        a detected jump moves the state). So a walk that follows starts from where the robots
+        stood, as its own prediction. Starting it from a fresh reading instead stepped the
+        commanded CoMs by that reading's noise (``sim.odometry_noise``, 2 mm per axis) and,
+        after a walk, by the odometry drift.
+        """
+        measured = [np.asarray(c, dtype=float)[:2] for c in (com1, com2)]
+        self._update_state(measured, [None, None], t)
+        return self.hold(safe_stop=False)
+
     def hold(
         self,
         theta: float | None = None,
         com1: npt.ArrayLike | None = None,
         com2: npt.ArrayLike | None = None,
+        *,
+        safe_stop: bool = True,
     ) -> tuple[ComCommand, ComCommand]:
-        """Safe stop: hold each CoM where it is (predicted, else the given one), zero vel/acc."""
+        """Hold each CoM where it is (predicted, else the given one), zero vel/acc; a safe
+        stop unless ``safe_stop`` is False."""
         pos = []
         for i, given in enumerate((com1, com2)):
             if self._state is not None:
@@ -327,7 +346,7 @@ class CentralMpc:
                 com_vel=z.copy(),
                 com_acc=z.copy(),
                 yaw=yaws[i],
-                safe_stop=True,
+                safe_stop=safe_stop,
             )
             for i in range(2)
         )

@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import argparse
 import threading
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -228,29 +227,28 @@ class MpcService:
                 return f"robot {i} silent for {silent} ticks"
         return None
 
-    def _hold(
-        self, stamp: float, tick: int, states: dict[int, m.RobotState], safe_stop: bool
-    ) -> bool:
-        """Hold both CoMs where they were when the hold began; False if nothing is known yet.
+    def _hold(self, stamp: float, tick: int, states: dict[int, m.RobotState]) -> bool:
+        """Safe stop: hold both CoMs where they were when the hold began; False if nothing
+        is known yet.
 
         The hold point is latched until control resumes: re-reading it from the (drifting)
         odometry every tick would make the robots chase their own estimate.
         """
-        if self._held is None or self._held[0].safe_stop != safe_stop:
+        if self._held is None:
             com = {i: states[i].com[:2] if i in states else None for i in (1, 2)}
             try:
-                held = self.mpc.hold(None, com[1], com[2])
+                self._held = self.mpc.hold(None, com[1], com[2])
             except ValueError:
                 return False
-            self._held = tuple(replace(c, safe_stop=safe_stop) for c in held)  # type: ignore[assignment]
             self.mpc.reset()
-        assert self._held is not None
         self._publish(stamp, tick, self._held)
         return True
 
     def _stand(self, stamp: float, tick: int, states: dict[int, m.RobotState]) -> None:
-        """No footsteps to walk (no plan yet, or the plan is done): stand still."""
-        self._hold(stamp, tick, states, safe_stop=False)
+        """No footsteps to walk (no plan yet, or the plan is done): stand still where the
+        MPC's state says, keeping that state for the next walk (:meth:`CentralMpc.stand`)."""
+        self._held = None
+        self._publish(stamp, tick, self.mpc.stand(states[1].com, states[2].com, stamp))
 
     def _safe_stop(
         self,
@@ -262,7 +260,7 @@ class MpcService:
         user: bool = False,
     ) -> None:
         """Hold with ``safe_stop`` set; say why once per episode (a user stop is no error)."""
-        if not self._hold(stamp, tick, states, safe_stop=True):
+        if not self._hold(stamp, tick, states):
             return
         self.svc.counters["safe_stop_ticks"] += 1
         if reason != self._stop_reason:

@@ -54,14 +54,18 @@ class Composition:
         """Each agent's newest output from before this tick (None before the first tick): the
         partner state an agent steps on, and the MPC's inputs."""
 
-    def send_goal(self, goal: tuple[float, float, float]) -> int:
-        """Plan from the scenario's start (as the planner does before any state); steps."""
+    def send_goal(self, goal: tuple[float, float, float]) -> float:
+        """Plan from the scenario's start (as the planner does before any state) and hand
+        the plan, stamped now, to both agents (it takes effect ``fsm.plan_apply_delay``
+        later, as in the deployment). Returns the sim time its last step ends, s."""
         start = self.scenario.world.start
         result = self.planner.plan((start.x, start.y, start.yaw), goal)
         steps = plan_footsteps(result.poses, self.scenario, self.planner.map)
+        stamp = self.world.time
         for i in (1, 2):
-            self.agents[i].set_footsteps(steps[i - 1], self.world.time)
-        return len(steps[0])
+            self.agents[i].receive_plan(steps[i - 1], stamp)
+        last_end = max(s.t_end for robot_steps in steps for s in robot_steps)
+        return stamp + self.scenario.fsm.start_delay + last_end
 
     def tick(self) -> TickRecord:
         w = self.world
@@ -83,19 +87,25 @@ class Composition:
         self._before = {**before, **outs}
         if len(outs) == 2 and len(inputs) == 2:
             s1, s2 = inputs[1].state, inputs[2].state
-            out = self.mpc.step(
-                s1.com,
-                s2.com,
-                inputs[1].footsteps.steps,
-                inputs[2].footsteps.steps,
-                s1.mass_share + s2.mass_share,
-                truth.header.stamp,
-                s1.com_vel,
-                s2.com_vel,
-            )
-            header = m.Header(stamp=truth.header.stamp, tick=truth.header.tick, sender="mpc", seq=0)
-            com = {c.robot: c.to_message(header) for c in out.commands}
-            plan = out.plan.to_message(header)
+            steps1, steps2 = inputs[1].footsteps.steps, inputs[2].footsteps.steps
+            stamp = truth.header.stamp
+            header = m.Header(stamp=stamp, tick=truth.header.tick, sender="mpc", seq=0)
+            if not (steps1 and steps2):  # no plan yet: stand, as the MPC service does
+                commands = self.mpc.stand(s1.com, s2.com, stamp)
+            else:
+                out = self.mpc.step(
+                    s1.com,
+                    s2.com,
+                    steps1,
+                    steps2,
+                    s1.mass_share + s2.mass_share,
+                    stamp,
+                    s1.com_vel,
+                    s2.com_vel,
+                )
+                commands = out.commands
+                plan = out.plan.to_message(header)
+            com = {c.robot: c.to_message(header) for c in commands}
         w.step(
             com,
             {i: o.arm_cmd for i, o in outs.items()},

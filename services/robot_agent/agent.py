@@ -119,13 +119,22 @@ class RobotAgent:
         self._last_odom: tuple[float, Vector] | None = None
         self._com_vel = np.zeros(2)
         self._rest_cache: dict[float, float] = {}
+        self.pending_plan: tuple[list[Footstep], float] | None = None
+        """A received plan and its stamp, s, until it takes effect (:meth:`receive_plan`)."""
 
     # -- commands ------------------------------------------------------------------------
 
     def set_footsteps(self, steps: Sequence[Footstep], stamp: float) -> None:
-        """Nominal footsteps of this robot (times from path start), planner stamp (s)."""
+        """Nominal footsteps of this robot (times from path start), planner stamp (s): from
+        now on. A plan received from the planner goes through :meth:`receive_plan`."""
         self.schedule.load(steps, stamp)
         self.fsm.reset()
+
+    def receive_plan(self, steps: Sequence[Footstep], stamp: float) -> None:
+        """A plan from the planner, stamped ``stamp`` (s): it takes effect on the first tick
+        at or after ``stamp + fsm.plan_apply_delay`` (at once if that has passed), so both
+        agents, and so the MPC, switch to it on the same tick whatever the delivery delay."""
+        self.pending_plan = (list(steps), stamp)
 
     def stop(self, reason: str = "stop command") -> None:
         """Ask for a user stop; the pair holds from the next tick (see :meth:`step`)."""
@@ -160,6 +169,7 @@ class RobotAgent:
     def step(self, sensors: Sensors, partner: RobotState | None) -> AgentOutput:
         """One control tick (see the module docstring)."""
         t, tick = sensors.header.stamp, sensors.header.tick
+        self._apply_due_plan(t)
         q = self.arm.q_from_dict(sensors.joint_positions, default=self.q_ref)
         q_err = self.arm.q_from_dict(sensors.motor_position_errors)
 
@@ -252,6 +262,14 @@ class RobotAgent:
         )
         self._stop_sent = wanted
         return AgentOutput(state=state, footsteps=steps, arm_cmd=arm_cmd)
+
+    def _apply_due_plan(self, t: float) -> None:
+        if self.pending_plan is None:
+            return
+        steps, stamp = self.pending_plan
+        if t + 1e-9 >= stamp + self.scenario.fsm.plan_apply_delay:
+            self.set_footsteps(steps, stamp)
+            self.pending_plan = None
 
     def _rest_delta(self, mass: float) -> float:
         """Planned rest Δx_c for a carried mass (kg), m, cached per 10 g."""

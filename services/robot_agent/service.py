@@ -57,7 +57,6 @@ class AgentService:
         self.state_pub = svc.publisher(keys.state(robot), m.RobotState)
         self._partner_sensing: dict[int, bool] = {}
         self._realtime = False
-        self._pending_plan: tuple[list[m.Footstep], float] | None = None
         self._steps_sent: tuple[m.Footsteps, float] | None = None
         """Last footsteps published, and the sim time they went out, s."""
         svc.subscribe(keys.clock, m.Clock, self.on_clock)
@@ -99,17 +98,8 @@ class AgentService:
     def on_plan(self, _key: str, plan: m.PlannerFootsteps) -> None:
         mine = next(r for r in plan.robots if r.robot == self.robot)
         with self._cond:
-            self._pending_plan = (mine.steps, plan.header.stamp)  # applied in run()
+            self.agent.receive_plan(mine.steps, plan.header.stamp)
         self.svc.log.info("footsteps received", steps=len(mine.steps), stamp=plan.header.stamp)
-
-    def _apply_plan(self, stamp: float) -> None:
-        """Take a received plan on the tick its stamp + ``fsm.plan_apply_delay`` says."""
-        if self._pending_plan is None:
-            return
-        steps, plan_stamp = self._pending_plan
-        if stamp + 1e-9 >= plan_stamp + self.svc.scenario.fsm.plan_apply_delay:
-            self.agent.set_footsteps(steps, plan_stamp)
-            self._pending_plan = None
 
     def on_param(self, _name: str, _value: object) -> None:
         with self._cond:
@@ -120,13 +110,17 @@ class AgentService:
     def restart_agent(self, tick: int) -> None:
         """A fresh agent for the simulator's new run (it was reset to ``tick``).
 
-        A user stop still holds: a reset is not a resume.
+        A user stop still holds: a reset is not a resume. A plan received but not yet in
+        effect is kept (it may have been made for the new run, and reached this agent before
+        the new run's first sensors did).
         """
         self.svc.log.info("simulator reset", tick=tick)
-        stop = self.agent.stop_wanted
+        stop, pending = self.agent.stop_wanted, self.agent.pending_plan
         self.agent = RobotAgent(self.robot, self.svc.scenario)
         if stop:
             self.agent.stop(stop)
+        if pending is not None:
+            self.agent.receive_plan(*pending)
 
     def _partner_ready(self, tick: int) -> bool:
         """Partner's state of tick − 1 is in, or none will come (gone, or its sensors dropped)."""
@@ -163,7 +157,6 @@ class AgentService:
                 partner = self._partner_for(tick)
                 self._last_done = tick
                 self._done_msg = sensors
-                self._apply_plan(sensors.header.stamp)
                 out = self.agent.step(sensors, partner)
             stamp = sensors.header.stamp
             self.svc.set_time(stamp, tick)
