@@ -198,6 +198,31 @@ def test_slip_injected_with_the_cli_mid_walk_is_recovered_and_the_goal_reached(
     assert steps <= 6, f"RP_err back to state 1 after {steps:.1f} steps"
 
 
+def test_stop_and_resume_with_the_cli_after_a_minute_of_walking_keep_the_pair_in_sync(
+    tmp_path: Path,
+) -> None:
+    """By then each robot's odometry has drifted its own way by ≈ 2.5 cm: the resume must
+    continue from where the pair was held, not step the commands to the readings."""
+    scenario = cfg.load_scenario()
+    run = Run(tmp_path, ["--exit-on-goal", "--timeout", "900"])
+    run.watch()
+    wait_for(lambda: run.sim_time() >= 60.0, timeout=300, interval=0.2, what="60 s of walking")
+    run.zenoh("put", "-k", f"{run.root}/cmd/stop", "-v", '{"reason": "test"}')
+    stopped_at = run.sim_time()
+    wait_for(lambda: run.sim_time() >= stopped_at + 3.0, timeout=60, what="3 s of holding")
+    resumed_at = run.sim_time()
+    run.zenoh("put", "-k", f"{run.root}/cmd/resume", "-v", "{}")
+    status = run.wait(960)
+    assert status == 0, run.log()[-4000:]
+    report = analyse(run.mcap(), keep=True)
+    assert_transport_ok(report, scenario)
+    held = [
+        s for s in report.states[1] if stopped_at < s.header.stamp < resumed_at and not s.walking
+    ]
+    assert len(held) >= 60, "the pair did not hold"
+    assert report.fsm_states_seen == {1}, report.lines()
+
+
 def test_kill_9_of_an_agent_stops_the_others_safely_and_keeps_the_record(tmp_path: Path) -> None:
     run = Run(tmp_path, ["--timeout", "600"])
     run.watch()

@@ -11,6 +11,7 @@ from __future__ import annotations
 from collections.abc import Iterator
 
 import msgspec
+import numpy as np
 import pytest
 
 from common import messages as m
@@ -133,3 +134,51 @@ def test_a_user_stop_in_either_state_holds_and_its_end_resumes(mpc: MpcService) 
     assert mpc.svc.counters["errors"] == 0  # a user stop is no error
     mpc.control(6 / 60, 6, _states_asking("", tick=5), footsteps, alive)
     assert mpc._held is None  # solving again
+
+
+def _standing(tick: int, com2_shift: float = 0.0, stop: str = "") -> dict[int, m.RobotState]:
+    """Both robots standing L apart along x (robot 2's reading shifted by ``com2_shift``, m)."""
+    L = load_scenario().model.L
+    states = {}
+    for robot, x in ((1, 0.0), (2, L + com2_shift)):
+        state = msgspec.structs.replace(
+            sample(m.RobotState), header=_header(tick, f"robot_agent.{robot}"), robot=robot
+        )
+        states[robot] = msgspec.structs.replace(
+            state, com=[x, 0.0, 0.0], com_vel=[0.0, 0.0], stop_requested=stop
+        )
+    return states
+
+
+def test_a_resume_continues_from_where_the_pair_was_held_not_from_the_odometry(
+    mpc: MpcService,
+) -> None:
+    """Each robot's odometry drifts its own way while walking (cm per minute): a resume
+    that started from the readings stepped the commanded CoMs by that drift."""
+    L = load_scenario().model.L
+    footsteps = {
+        robot: [
+            m.Footstep(x=x, y=y, yaw=0.0, side=side, t_start=0.0, t_end=100.0)
+            for side, y in (("left", 0.1), ("right", -0.1))
+        ]
+        for robot, x in ((1, 0.0), (2, L))
+    }
+    alive = {1: True, 2: True}
+    published: list[tuple] = []
+    publish = mpc._publish
+    mpc._publish = lambda stamp, tick, cmds: (published.append(cmds), publish(stamp, tick, cmds))  # type: ignore[method-assign]
+    mpc.control(5 / 60, 5, _standing(4), footsteps, alive)
+    mpc.control(6 / 60, 6, _standing(5, stop="stop command: test"), footsteps, alive)
+    held = [c.com.copy() for c in published[-1]]
+    assert all(c.safe_stop for c in published[-1])
+    drift = 0.008  # below mpc.jump_threshold: odometry drift, not a slip
+    for tick in (7, 8):
+        mpc.control(
+            tick / 60, tick, _standing(tick - 1, drift, "stop command: test"), footsteps, alive
+        )
+        np.testing.assert_array_equal([c.com for c in published[-1]], held)  # held still
+    mpc.control(9 / 60, 9, _standing(8, drift), footsteps, alive)
+    resumed = published[-1]
+    assert not any(c.safe_stop for c in resumed)
+    for cmd, point in zip(resumed, held, strict=True):
+        assert np.linalg.norm(cmd.com - point) < 1e-3, (cmd.com, point)

@@ -151,12 +151,6 @@ class CentralMpc:
         self.detected_errors: list[tuple[float, int, Array]] = []
         """(sim time, robot, error m world) of every detected position error."""
 
-    def reset(self) -> None:
-        """Forget the predicted state and the reference offsets (next step starts afresh)."""
-        self._state = None
-        self.offsets = (ReferenceOffset(), ReferenceOffset())
-        self._bias = [np.zeros(2), np.zeros(2)]
-
     # -- state -------------------------------------------------------------------------------
 
     def _update_state(
@@ -297,7 +291,7 @@ class CentralMpc:
         return ControlOutput(commands=cmds, plan=plan)
 
     def stand(
-        self, com1: npt.ArrayLike, com2: npt.ArrayLike, t: float
+        self, com1: npt.ArrayLike, com2: npt.ArrayLike, t: float, *, safe_stop: bool = False
     ) -> tuple[ComCommand, ComCommand]:
         """No footsteps to walk: hold both CoMs still where the MPC's state has them.
 
@@ -306,11 +300,11 @@ class CentralMpc:
         a detected jump moves the state). So a walk that follows starts from where the robots
         stood, as its own prediction. Starting it from a fresh reading instead stepped the
         commanded CoMs by that reading's noise (``sim.odometry_noise``, 2 mm per axis) and,
-        after a walk, by the odometry drift.
+        after a walk, by the odometry drift. ``safe_stop`` marks the commands (a user stop).
         """
         measured = [np.asarray(c, dtype=float)[:2] for c in (com1, com2)]
         self._update_state(measured, [None, None], t)
-        return self.hold(safe_stop=False)
+        return self.hold(safe_stop=safe_stop)
 
     def hold(
         self,

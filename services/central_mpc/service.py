@@ -17,12 +17,13 @@ delay only makes a measured jump (a slip) or a footstep change count one tick la
   k − 1: it waits for the states of tick k itself.
 - Real time: the latest states and footsteps, never a wait.
 
-Safe stop (hold the CoM, zero velocity, ``safe_stop`` set): a robot silent for more than
-``mpc.stale_ticks`` ticks, or its agent's liveliness token gone, or a failed solve. The
-reason goes to ``<root>/central_mpc/error`` once per episode; control resumes when the
-inputs return. A user stop (``cmd/stop``) holds the same way, without an error, on the tick
-the agents hold: from the tick after either agent's state has ``stop_requested`` set (the
-MPC reads no ``cmd/stop`` itself, so it cannot hold a tick before or after them).
+Safe stop (hold the CoMs where the MPC's state has them, zero velocity, ``safe_stop`` set):
+a robot silent for more than ``mpc.stale_ticks`` ticks, or its agent's liveliness token
+gone, or a failed solve. The reason goes to ``<root>/central_mpc/error`` once per episode;
+control resumes when the inputs return, from where the pair was held (the state is kept).
+A user stop (``cmd/stop``) holds the same way, without an error, on the tick the agents
+hold: from the tick after either agent's state has ``stop_requested`` set (the MPC reads no
+``cmd/stop`` itself, so it cannot hold a tick before or after them).
 """
 
 from __future__ import annotations
@@ -227,20 +228,29 @@ class MpcService:
                 return f"robot {i} silent for {silent} ticks"
         return None
 
-    def _hold(self, stamp: float, tick: int, states: dict[int, m.RobotState]) -> bool:
-        """Safe stop: hold both CoMs where they were when the hold began; False if nothing
+    def _hold(
+        self, stamp: float, tick: int, states: dict[int, m.RobotState], *, user: bool
+    ) -> bool:
+        """Safe stop: hold both CoMs still where the MPC's state has them; False if nothing
         is known yet.
 
-        The hold point is latched until control resumes: re-reading it from the (drifting)
-        odometry every tick would make the robots chase their own estimate.
+        The MPC keeps its state through a hold, so control resumes from where the robots
+        were held. Resetting it made the resume start from fresh odometry readings, and
+        each robot's odometry drifts its own way (2.5 cm after 60 s of walking): a stop and
+        resume mid-walk stepped the commanded CoMs 6 cm closer together. A user stop (both
+        states are in) feeds the readings to the state's drift estimate, as a stand does. A
+        fault hold (a reading may be missing or stale) latches the state, or the first
+        reading before there is one. Re-reading the (drifting) odometry every tick would
+        make the robots chase their own estimate.
         """
-        if self._held is None:
+        if user:
+            self._held = self.mpc.stand(states[1].com, states[2].com, stamp, safe_stop=True)
+        elif self._held is None:
             com = {i: states[i].com[:2] if i in states else None for i in (1, 2)}
             try:
                 self._held = self.mpc.hold(None, com[1], com[2])
             except ValueError:
                 return False
-            self.mpc.reset()
         self._publish(stamp, tick, self._held)
         return True
 
@@ -260,7 +270,7 @@ class MpcService:
         user: bool = False,
     ) -> None:
         """Hold with ``safe_stop`` set; say why once per episode (a user stop is no error)."""
-        if not self._hold(stamp, tick, states):
+        if not self._hold(stamp, tick, states, user=user):
             return
         self.svc.counters["safe_stop_ticks"] += 1
         if reason != self._stop_reason:
