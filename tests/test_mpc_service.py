@@ -150,11 +150,20 @@ def _standing(tick: int, com2_shift: float = 0.0, stop: str = "") -> dict[int, m
     return states
 
 
+@pytest.mark.parametrize("hold", ["user stop", "robot 2 silent"])
 def test_a_resume_continues_from_where_the_pair_was_held_not_from_the_odometry(
-    mpc: MpcService,
+    mpc: MpcService, hold: str
 ) -> None:
     """Each robot's odometry drifts its own way while walking (cm per minute): a resume
     that started from the readings stepped the commanded CoMs by that drift."""
+
+    def holding(tick: int, shift: float = 0.0) -> dict[int, m.RobotState]:
+        if hold == "user stop":
+            return _standing(tick - 1, shift, "stop command: test")
+        states = _standing(tick - 1, shift)  # robot 2's newest state is from tick 1
+        states[2] = msgspec.structs.replace(states[2], header=_header(1, "robot_agent.2"))
+        return states
+
     L = load_scenario().model.L
     footsteps = {
         robot: [
@@ -168,14 +177,12 @@ def test_a_resume_continues_from_where_the_pair_was_held_not_from_the_odometry(
     publish = mpc._publish
     mpc._publish = lambda stamp, tick, cmds: (published.append(cmds), publish(stamp, tick, cmds))  # type: ignore[method-assign]
     mpc.control(5 / 60, 5, _standing(4), footsteps, alive)
-    mpc.control(6 / 60, 6, _standing(5, stop="stop command: test"), footsteps, alive)
+    mpc.control(6 / 60, 6, holding(6), footsteps, alive)
     held = [c.com.copy() for c in published[-1]]
     assert all(c.safe_stop for c in published[-1])
     drift = 0.008  # below mpc.jump_threshold: odometry drift, not a slip
     for tick in (7, 8):
-        mpc.control(
-            tick / 60, tick, _standing(tick - 1, drift, "stop command: test"), footsteps, alive
-        )
+        mpc.control(tick / 60, tick, holding(tick, drift), footsteps, alive)
         np.testing.assert_array_equal([c.com for c in published[-1]], held)  # held still
     mpc.control(9 / 60, 9, _standing(8, drift), footsteps, alive)
     resumed = published[-1]
