@@ -136,6 +136,25 @@ def test_standing_holds_the_first_reading_and_the_walk_starts_from_it():
         np.testing.assert_allclose(c.com, p[:2], atol=1e-6)  # at rest: it stays
 
 
+def test_a_controller_rebuilt_for_new_parameters_continues_from_the_old_state():
+    """A parameter change mid-walk rebuilds the controller; the new one must not start over
+    from the (drifted) readings."""
+    mc, cfg = ModelConfig(), MpcConfig()
+    old = CentralMpc(mc, cfg)
+    p1, p2 = pair_at(0.0)
+    off = rest_shift(old)
+    s1, s2 = steps_at(p1[0] + off[0], p1[1]), steps_at(p2[0] + off[1], p2[1])
+    held = old.step(p1, p2, s1, s2, 1.0, 0.0).commands
+    drifted = np.array(p2[:2]) + np.array([0.008, 0.0])  # drift, below jump_threshold
+    new = CentralMpc(mc, MpcConfig(Q_d=1e-3))
+    new.take_state(old)
+    out = new.step(p1, drifted, s1, s2, 1.0, mc.T)
+    for c, h in zip(out.commands, held, strict=True):
+        np.testing.assert_allclose(c.com, h.com, atol=1e-4)  # not stepped by the 8 mm
+    fresh = CentralMpc(mc, MpcConfig(Q_d=1e-3)).step(p1, drifted, s1, s2, 1.0, mc.T)
+    assert fresh.commands[1].com[0] - held[1].com[0] > 0.007  # what a fresh one does
+
+
 def test_state_outside_the_delta_bound_is_solved_not_safe_stopped():
     # Δx_c = 0 now, eq. 20 asks 3-4 cm: infeasible as a hard bound at k+1, soft here
     cfg = MpcConfig(zmp_constraints=True, e_minus=0.03, e_plus=0.04)

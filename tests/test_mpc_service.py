@@ -189,3 +189,25 @@ def test_a_resume_continues_from_where_the_pair_was_held_not_from_the_odometry(
     assert not any(c.safe_stop for c in resumed)
     for cmd, point in zip(resumed, held, strict=True):
         assert np.linalg.norm(cmd.com - point) < 1e-3, (cmd.com, point)
+
+
+def test_a_parameter_change_mid_walk_continues_from_the_same_state(mpc: MpcService) -> None:
+    L = load_scenario().model.L
+    footsteps = {
+        robot: [
+            m.Footstep(x=x, y=y, yaw=0.0, side=side, t_start=0.0, t_end=100.0)
+            for side, y in (("left", 0.1), ("right", -0.1))
+        ]
+        for robot, x in ((1, 0.0), (2, L))
+    }
+    alive = {1: True, 2: True}
+    published: list[tuple] = []
+    publish = mpc._publish
+    mpc._publish = lambda stamp, tick, cmds: (published.append(cmds), publish(stamp, tick, cmds))  # type: ignore[method-assign]
+    mpc.control(5 / 60, 5, _standing(4), footsteps, alive)
+    before = [c.com.copy() for c in published[-1]]
+    mpc.on_param("mpc.Q_d", 1e-3)
+    mpc.apply_parameters()
+    mpc.control(6 / 60, 6, _standing(5, 0.008), footsteps, alive)  # readings drifted 8 mm
+    for cmd, point in zip(published[-1], before, strict=True):
+        assert np.linalg.norm(cmd.com - point) < 1e-3, (cmd.com, point)

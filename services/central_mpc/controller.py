@@ -151,6 +151,19 @@ class CentralMpc:
         self.detected_errors: list[tuple[float, int, Array]] = []
         """(sim time, robot, error m world) of every detected position error."""
 
+    def take_state(self, other: CentralMpc) -> None:
+        """Continue from ``other``'s state (a controller rebuilt for new parameters): its
+        predicted CoMs, drift estimate, reference offsets and detected errors.
+
+        A fresh controller starts from the next odometry readings, and after a minute of
+        walking each robot's odometry has drifted about 2.5 cm its own way: a parameter
+        changed mid-walk stepped the commanded CoMs by that (RP_err −6.9 cm, FSM state 3).
+        """
+        self._state = other._state
+        self._bias = other._bias
+        self.offsets = other.offsets
+        self.detected_errors = other.detected_errors
+
     # -- state -------------------------------------------------------------------------------
 
     def _update_state(

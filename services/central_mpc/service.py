@@ -106,6 +106,13 @@ class MpcService:
     def on_param(self, _name: str, _value: object) -> None:
         self._rebuild = True  # applied between ticks, on the control thread
 
+    def apply_parameters(self) -> None:
+        """New parameters: a new controller that continues from the old one's state."""
+        self._rebuild = False
+        rebuilt = self._controller(self.svc.scenario)
+        rebuilt.take_state(self.mpc)
+        self.mpc = rebuilt
+
     # -- control loop (main thread) ----------------------------------------------------------
 
     def _ready(self, basis: int, sensing: list[bool]) -> bool:
@@ -158,6 +165,7 @@ class MpcService:
                 if tick <= self._last_done:  # the simulator was reset
                     self.svc.log.info("simulator reset", tick=tick)
                     self.mpc = self._controller(self.svc.scenario)
+                    self._held = None  # a hold point of the last run
                 basis, sensing = self._basis(clock)
                 if basis is not None:
                     self._cond.wait_for(
@@ -170,8 +178,7 @@ class MpcService:
             self._last_done = tick
             self.svc.set_time(clock.header.stamp, tick)
             if self._rebuild:
-                self._rebuild = False
-                self.mpc = self._controller(self.svc.scenario)
+                self.apply_parameters()
             try:
                 self.control(clock.header.stamp, tick, states, footsteps, alive)
             except Exception as exc:  # never die mid-run: hold, and say why
