@@ -45,6 +45,12 @@ def rest_shift(ctl):
     return m.zmp([0.0, 0, 0, m.L, 0, 0]) - np.array([0.0, m.L])
 
 
+def rest_steps(ctl, p1, p2):
+    """Each robot's feet where its CoM is at rest (shifted by rest_shift), heading 0."""
+    off = rest_shift(ctl)
+    return steps_at(p1[0] + off[0], p1[1]), steps_at(p2[0] + off[1], p2[1])
+
+
 def pair_at(theta, L=0.2):
     c = (1.0, 2.0, theta)
     return robot_pose(c, L, 1), robot_pose(c, L, 2)
@@ -94,9 +100,7 @@ def test_detected_jump_enters_state_and_offsets_reference():
     mc, cfg = ModelConfig(), MpcConfig(reference_offset=True)
     ctl = CentralMpc(mc, cfg)
     p1, p2 = pair_at(0.0)
-    off = rest_shift(ctl)
-    s1 = steps_at(p1[0] + off[0], p1[1])
-    s2 = steps_at(p2[0] + off[1], p2[1])
+    s1, s2 = rest_steps(ctl, p1, p2)
     out = ctl.step(p1, p2, s1, s2, 1.0, 0.0)
     slipped = (out.commands[1].com[0] + 0.02, out.commands[1].com[1])
     out = ctl.step(out.commands[0].com, slipped, s1, s2, 1.0, mc.T)
@@ -122,8 +126,7 @@ def test_standing_holds_the_first_reading_and_the_walk_starts_from_it():
     mc, cfg = ModelConfig(), MpcConfig()
     ctl = CentralMpc(mc, cfg)
     p1, p2 = pair_at(0.0)
-    off = rest_shift(ctl)
-    s1, s2 = steps_at(p1[0] + off[0], p1[1]), steps_at(p2[0] + off[1], p2[1])
+    s1, s2 = rest_steps(ctl, p1, p2)
     noise = np.array([0.004, -0.003])  # a 2σ odometry reading, well below jump_threshold
     for k in range(3):
         cmds = ctl.stand(p1, np.array(p2[:2]) + (noise if k else 0.0), k * mc.T)
@@ -142,8 +145,7 @@ def test_a_controller_rebuilt_for_new_parameters_continues_from_the_old_state():
     mc, cfg = ModelConfig(), MpcConfig()
     old = CentralMpc(mc, cfg)
     p1, p2 = pair_at(0.0)
-    off = rest_shift(old)
-    s1, s2 = steps_at(p1[0] + off[0], p1[1]), steps_at(p2[0] + off[1], p2[1])
+    s1, s2 = rest_steps(old, p1, p2)
     held = old.step(p1, p2, s1, s2, 1.0, 0.0).commands
     drifted = np.array(p2[:2]) + np.array([0.008, 0.0])  # drift, below jump_threshold
     new = CentralMpc(mc, MpcConfig(Q_d=1e-3))

@@ -150,6 +150,31 @@ def _standing(tick: int, com2_shift: float = 0.0, stop: str = "") -> dict[int, m
     return states
 
 
+def _standing_footsteps() -> dict[int, list[m.Footstep]]:
+    """Each robot's two feet under it (see :func:`_standing`), for the next 100 s."""
+    L = load_scenario().model.L
+    return {
+        robot: [
+            m.Footstep(x=x, y=y, yaw=0.0, side=side, t_start=0.0, t_end=100.0)
+            for side, y in (("left", 0.1), ("right", -0.1))
+        ]
+        for robot, x in ((1, 0.0), (2, L))
+    }
+
+
+def _record_published(mpc: MpcService) -> list[tuple]:
+    """The commands the service publishes from now on, one tuple per tick (still published)."""
+    published: list[tuple] = []
+    publish = mpc._publish
+
+    def record(stamp: float, tick: int, commands: tuple) -> None:
+        published.append(commands)
+        publish(stamp, tick, commands)
+
+    mpc._publish = record  # type: ignore[method-assign]
+    return published
+
+
 @pytest.mark.parametrize("hold", ["user stop", "robot 2 silent"])
 def test_a_resume_continues_from_where_the_pair_was_held_not_from_the_odometry(
     mpc: MpcService, hold: str
@@ -164,18 +189,8 @@ def test_a_resume_continues_from_where_the_pair_was_held_not_from_the_odometry(
         states[2] = msgspec.structs.replace(states[2], header=_header(1, "robot_agent.2"))
         return states
 
-    L = load_scenario().model.L
-    footsteps = {
-        robot: [
-            m.Footstep(x=x, y=y, yaw=0.0, side=side, t_start=0.0, t_end=100.0)
-            for side, y in (("left", 0.1), ("right", -0.1))
-        ]
-        for robot, x in ((1, 0.0), (2, L))
-    }
-    alive = {1: True, 2: True}
-    published: list[tuple] = []
-    publish = mpc._publish
-    mpc._publish = lambda stamp, tick, cmds: (published.append(cmds), publish(stamp, tick, cmds))  # type: ignore[method-assign]
+    footsteps, alive = _standing_footsteps(), {1: True, 2: True}
+    published = _record_published(mpc)
     mpc.control(5 / 60, 5, _standing(4), footsteps, alive)
     mpc.control(6 / 60, 6, holding(6), footsteps, alive)
     held = [c.com.copy() for c in published[-1]]
@@ -192,18 +207,8 @@ def test_a_resume_continues_from_where_the_pair_was_held_not_from_the_odometry(
 
 
 def test_a_parameter_change_mid_walk_continues_from_the_same_state(mpc: MpcService) -> None:
-    L = load_scenario().model.L
-    footsteps = {
-        robot: [
-            m.Footstep(x=x, y=y, yaw=0.0, side=side, t_start=0.0, t_end=100.0)
-            for side, y in (("left", 0.1), ("right", -0.1))
-        ]
-        for robot, x in ((1, 0.0), (2, L))
-    }
-    alive = {1: True, 2: True}
-    published: list[tuple] = []
-    publish = mpc._publish
-    mpc._publish = lambda stamp, tick, cmds: (published.append(cmds), publish(stamp, tick, cmds))  # type: ignore[method-assign]
+    footsteps, alive = _standing_footsteps(), {1: True, 2: True}
+    published = _record_published(mpc)
     mpc.control(5 / 60, 5, _standing(4), footsteps, alive)
     before = [c.com.copy() for c in published[-1]]
     mpc.on_param("mpc.Q_d", 1e-3)

@@ -57,7 +57,8 @@ class Composition:
     def send_goal(self, goal: tuple[float, float, float]) -> float:
         """Plan from the scenario's start (as the planner does before any state) and hand
         the plan, stamped now, to both agents (it takes effect ``fsm.plan_apply_delay``
-        later, as in the deployment). Returns the sim time its last step ends, s."""
+        later, as in the deployment). Returns the sim time its last step ends, s (to within
+        a tick: the schedule starts on a tick)."""
         start = self.scenario.world.start
         result = self.planner.plan((start.x, start.y, start.yaw), goal)
         steps = plan_footsteps(result.poses, self.scenario, self.planner.map)
