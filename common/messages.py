@@ -255,9 +255,10 @@ class RobotState(Message, kw_only=True):
     reason: Text = ""
     """Why it is not walking (partner lost, stop command, ...)."""
     stop_requested: Text = ""
-    """Non-empty while a user stop (``cmd/stop``, not yet resumed) is asked of this agent: its
-    reason. Both agents hold from the tick after either one's state says so, so that the
-    pair stops (and resumes) on the same tick however the command reached each of them."""
+    """Non-empty while a stop is asked of this agent, its reason: a user stop (``cmd/stop``,
+    not yet resumed) or the central MPC gone (its liveliness token vanished). Both agents hold
+    from the tick after either one's state says so, so that the pair stops (and resumes) on
+    the same tick however the news reached each of them."""
     object_pose: Vec3 | None = None
     """T_ob^{r_i} of eq. 21: table centre x, y (m) and yaw (rad) in this torso's frame; the
     partner combines it with its own into the relative pose (eq. 22)."""

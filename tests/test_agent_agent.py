@@ -97,17 +97,21 @@ def test_slip_detected_through_table_leaves_state_1_and_modifies_steps(arm):
     assert np.isfinite(out.state.mass_share_std)
 
 
-def _walk_pair(arm, stops: dict[int, int], resumes: dict[int, int], ticks: int):
+def _walk_pair(arm, stops: dict[int, int], resumes: dict[int, int], ticks: int, *, mpc=False):
     """Step both agents on each other's state of k − 1; ``stops``/``resumes``: robot → the
-    tick before which the command reaches it."""
+    tick before which the command (``mpc``: the news of the MPC gone, back) reaches it."""
     _, agents, odom = make_pair(arm)
     last: dict[int, RobotState | None] = {1: None, 2: None}
     walking = []
     for tick in range(ticks):
         for i in (1, 2):
-            if stops.get(i) == tick:
+            if stops.get(i) == tick and mpc:
+                agents[i].central_mpc_gone()
+            elif stops.get(i) == tick:
                 agents[i].stop("stop command: test")
-            if resumes.get(i) == tick:
+            if resumes.get(i) == tick and mpc:
+                agents[i].central_mpc_back()
+            elif resumes.get(i) == tick:
                 agents[i].resume()
         out = {i: agents[i].step(sensors(i, tick, arm, odom[i]), last[3 - i]) for i in (1, 2)}
         last = {i: out[i].state for i in (1, 2)}
@@ -144,3 +148,11 @@ def test_a_received_plan_takes_effect_at_its_stamp_plus_the_apply_delay(arm, rec
             agent.receive_plan(nominal(robot=1), stamp=0.0)
         out = agent.step(sensors(1, tick, arm, odom), None)
         assert bool(out.footsteps.steps) == (tick >= due), tick
+
+
+def test_the_mpc_gone_stops_both_robots_on_the_same_tick_and_they_walk_on_when_it_is_back(arm):
+    # The liveliness news reaches robot 2 two ticks after robot 1, and robot 1 first on return.
+    agents, walking = _walk_pair(arm, {1: 61, 2: 63}, {1: 120, 2: 121}, 200, mpc=True)
+    assert all(w1 == w2 for w1, w2 in walking)
+    assert not any(walking[110]) and walking[-1] == (True, True)
+    assert agents[1].schedule.plan_time == pytest.approx(agents[2].schedule.plan_time)

@@ -92,3 +92,17 @@ def test_a_user_stop_still_holds_after_a_simulator_reset(agent: AgentService) ->
     assert out.state.stop_requested == "stop command: hold"  # the pair keeps holding
     agent.agent.resume()
     assert agent.agent.step(world.sensors(1), None).state.stop_requested == ""
+
+
+def test_the_mpc_gone_after_it_was_up_stops_the_pair_also_across_a_simulator_reset(
+    agent: AgentService,
+) -> None:
+    agent.on_mpc_alive("alive/central_mpc", False)  # not up yet: the start, nothing to stop
+    world = SimWorld(load_scenario())
+    assert agent.agent.step(world.sensors(1), None).state.stop_requested == ""
+    agent.on_mpc_alive("alive/central_mpc", True)
+    agent.on_mpc_alive("alive/central_mpc", False)
+    agent.restart_agent(0)
+    assert agent.agent.step(world.sensors(1), None).state.stop_requested == "central MPC gone"
+    agent.on_mpc_alive("alive/central_mpc", True)
+    assert agent.agent.step(world.sensors(1), None).state.stop_requested == ""

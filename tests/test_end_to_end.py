@@ -223,23 +223,30 @@ def test_stop_and_resume_with_the_cli_after_a_minute_of_walking_keep_the_pair_in
     assert report.fsm_states_seen == {1}, report.lines()
 
 
-def test_kill_9_of_an_agent_stops_the_others_safely_and_keeps_the_record(tmp_path: Path) -> None:
+def _kill_9_mid_walk(tmp_path: Path, service: str) -> tuple[Run, RunReport]:
+    """``kill -9`` of ``service`` just after a landing, then the launcher's end; checks what
+    holds for any victim: the launcher names it, nothing else crashed, the file is whole."""
     run = Run(tmp_path, ["--timeout", "600"])
     run.watch()
     # Kill just after a landing (6.32 s; the other foot lifts at 6.50 s): the case where
     # halting at the next landing took a whole step (0.6 s). In double support the partner
     # now halts at once; with a foot in the air it lands it first (at most 0.42 s).
     wait_for(lambda: run.sim_time() >= 6.35, timeout=300, interval=0.005, what="6 s of walking")
-    os.kill(run.pid_of("robot_agent.2"), signal.SIGKILL)
+    os.kill(run.pid_of(service), signal.SIGKILL)
     status = run.wait(300)
     log = run.log()
     assert status == 1
-    assert "SERVICE DIED: robot_agent.2" in log
+    assert f"SERVICE DIED: {service}" in log
     codes = dict(re.findall(r"(\S+)=(-?\d+)", log.split("exit status: ")[-1].splitlines()[0]))
-    assert codes.pop("robot_agent.2") == "-9"
+    assert codes.pop(service) == "-9"
     assert set(codes.values()) == {"0"}, codes  # nothing else crashed
     report = analyse(run.mcap(), keep=True)
     assert report.lost == 0 and not report.truncated  # the recorder finished its file
+    return run, report
+
+
+def test_kill_9_of_an_agent_stops_the_others_safely_and_keeps_the_record(tmp_path: Path) -> None:
+    run, report = _kill_9_mid_walk(tmp_path, "robot_agent.2")
     died_at = report.states[2][-1].header.stamp
     plans = _read(run.mcap(), f"{run.root}/robot/1/com_cmd", m.ComCmd)
     stopped = [c.header.stamp for c in plans if c.safe_stop and c.header.stamp > died_at]
@@ -248,6 +255,30 @@ def test_kill_9_of_an_agent_stops_the_others_safely_and_keeps_the_record(tmp_pat
     halted = next(s.header.stamp for s in partner if not s.walking)
     assert halted - died_at <= 0.5, f"robot 1 still walking {halted - died_at:.2f} s later"
     assert "partner" in next(s.reason for s in partner if not s.walking)
+
+
+def test_kill_9_of_the_mpc_stops_both_robots_on_the_same_tick_with_the_zmp_in_support(
+    tmp_path: Path,
+) -> None:
+    """Nothing moves the CoMs once the MPC is gone; robots walking on would step away from
+    them (the ZMP left the feet on a third of the ticks before the agents watched the MPC)."""
+    run, report = _kill_9_mid_walk(tmp_path, "central_mpc")
+    died_at = _read(run.mcap(), f"{run.root}/robot/1/com_cmd", m.ComCmd)[-1].header.stamp
+    halted: dict[int, m.RobotState] = {}
+    for robot in (1, 2):
+        after = [s for s in report.states[robot] if s.header.stamp > died_at]
+        first = next((s for s in after if not s.walking), None)
+        assert first is not None, f"robot {robot} walked on without the MPC"
+        assert "central MPC" in first.reason, first.reason
+        assert not any(s.walking for s in after if s.header.stamp >= first.header.stamp)
+        halted[robot] = first
+    assert halted[1].header.tick == halted[2].header.tick, "the robots halted on different ticks"
+    delay = halted[1].header.stamp - died_at
+    assert delay <= 0.5, f"still walking {delay:.2f} s after the MPC's last command"
+    after = [t for t in report.truth if t.header.stamp > died_at]
+    assert after[-1].header.stamp - died_at >= 1.0, "the simulator stopped with the MPC"
+    outside = [t.header.tick for t in after if not all(r.zmp_in_support for r in t.robots)]
+    assert not outside, f"ZMP outside the support polygon on ticks {outside}"
 
 
 def _read(path: Path, key: str, kind: type[m.Message]) -> list:

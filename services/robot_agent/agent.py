@@ -14,6 +14,10 @@ its own ``Sensors`` (never the simulator's truth) and the partner's latest ``Rob
 Partner silent (no state, no table pose, or older than ``fsm.partner_timeout_ticks``):
 stop walking with both feet down (at once in double support), hold the arms, say why;
 resume when it is back.
+
+Central MPC gone (:meth:`RobotAgent.central_mpc_gone`, from its liveliness): nothing moves
+the CoMs any more while the feet would go on stepping, so the pair stops as on a user stop,
+both robots on the same tick (``RobotState.stop_requested``), and walks on when it is back.
 """
 
 from __future__ import annotations
@@ -112,6 +116,8 @@ class RobotAgent:
         self._hand_ref = hands_midpoint(*self.compliance.hand_refs)
         self._stop_wanted = ""
         """A user stop asked of this agent (its reason), set from the bus at any time."""
+        self._mpc_gone = ""
+        """Why the pair must stop because the central MPC is gone ("" while it runs)."""
         self._stop_sent = ""
         """``stop_requested`` of the last state published (tick k − 1)."""
         self._rp = (0.0, 0.0)
@@ -147,6 +153,20 @@ class RobotAgent:
     def stop_wanted(self) -> str:
         """The reason of the user stop asked of this agent, "" when none is."""
         return self._stop_wanted
+
+    def central_mpc_gone(self, reason: str = "central MPC gone") -> None:
+        """The central MPC stopped (its liveliness token vanished): stop the pair like a user
+        stop, from the next tick, until :meth:`central_mpc_back`. The simulator keeps the
+        CoMs at their last reference meanwhile, so walking on would step away from them."""
+        self._mpc_gone = reason
+
+    def central_mpc_back(self) -> None:
+        self._mpc_gone = ""
+
+    @property
+    def mpc_gone(self) -> str:
+        """Why the pair is stopped for a central MPC that is gone, "" while it runs."""
+        return self._mpc_gone
 
     def update_config(self, scenario: Scenario) -> None:
         """Run-time parameters (common.config.RUNTIME_PARAMS['robot_agent'])."""
@@ -210,11 +230,12 @@ class RobotAgent:
             )
             self.fsm.update(self._rp[0])
 
-        # 4. footsteps. A user stop holds from the tick after either robot's state of k − 1
-        # asked for it (this one's or the partner's): a command reaches the two agents at
-        # different ticks, and holding one tick apart could put one robot in double support
-        # and the other already in its next swing — a step out of phase for good.
-        wanted = self._stop_wanted
+        # 4. footsteps. A stop (the user's, or the MPC gone) holds from the tick after either
+        # robot's state of k − 1 asked for it (this one's or the partner's): a command, or the
+        # news of the MPC's end, reaches the two agents at different ticks, and holding one
+        # tick apart could put one robot in double support and the other already in its next
+        # swing — a step out of phase for good.
+        wanted = self._stop_wanted or self._mpc_gone
         user_stop = self._stop_sent or (partner.stop_requested if partner is not None else "")
         reason = user_stop or silent
         if reason:

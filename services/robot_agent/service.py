@@ -16,7 +16,8 @@ the partner's liveliness token is up (if its sensors were not sent at k − 1, i
 from before k). In real time (the clock says so) it takes the partner's latest state and never
 waits. A partner whose token is gone, or who stays silent, is treated as absent: the agent
 stops walking with both feet down (:mod:`services.robot_agent.schedule`), holds its arms and
-says why in its state's ``reason``.
+says why in its state's ``reason``. The central MPC's token gone (after it was up) stops the
+pair as a user stop does, until the token is back (:meth:`RobotAgent.central_mpc_gone`).
 ``<root>/cmd/stop`` and ``…/resume`` stop and resume walking, both agents on the same tick
 (``RobotState.stop_requested``, :meth:`RobotAgent.step`).
 """
@@ -66,6 +67,8 @@ class AgentService:
         svc.subscribe(keys.stop, m.Stop, lambda _k, s: self.agent.stop(f"stop command: {s.reason}"))
         svc.subscribe(keys.resume, m.Resume, lambda _k, _r: self.agent.resume())
         svc.bus.watch_liveliness(keys.alive(f"robot_agent.{self.partner}"), self.on_partner_alive)
+        self._mpc_seen = False
+        svc.bus.watch_liveliness(keys.alive("central_mpc"), self.on_mpc_alive)
 
     # -- inputs (zenoh threads) --------------------------------------------------------------
 
@@ -95,6 +98,18 @@ class AgentService:
             self._cond.notify_all()
         self.svc.log.info("partner liveliness", partner=self.partner, alive=alive)
 
+    def on_mpc_alive(self, _key: str, alive: bool) -> None:
+        """The central MPC's token: once it has been seen, its loss stops the pair
+        (:meth:`RobotAgent.central_mpc_gone`) until it is back. Before it is first seen the
+        simulator does not tick in lockstep, and stopping then would only race the start."""
+        with self._cond:
+            if alive:
+                self._mpc_seen = True
+                self.agent.central_mpc_back()
+            elif self._mpc_seen:
+                self.agent.central_mpc_gone()
+        self.svc.log.info("central MPC liveliness", alive=alive)
+
     def on_plan(self, _key: str, plan: m.PlannerFootsteps) -> None:
         mine = next(r for r in plan.robots if r.robot == self.robot)
         with self._cond:
@@ -110,15 +125,18 @@ class AgentService:
     def restart_agent(self, tick: int) -> None:
         """A fresh agent for the simulator's new run (it was reset to ``tick``).
 
-        A user stop still holds: a reset is not a resume. A plan received but not yet in
-        effect is kept (it may have been made for the new run, and reached this agent before
-        the new run's first sensors did).
+        A user stop still holds: a reset is not a resume; so does a stop for a central MPC
+        that is gone. A plan received but not yet in effect is kept (it may have been made for
+        the new run, and reached this agent before the new run's first sensors did).
         """
         self.svc.log.info("simulator reset", tick=tick)
-        stop, pending = self.agent.stop_wanted, self.agent.pending_plan
+        old = self.agent
         self.agent = RobotAgent(self.robot, self.svc.scenario)
-        if stop:
-            self.agent.stop(stop)
+        if old.stop_wanted:
+            self.agent.stop(old.stop_wanted)
+        if old.mpc_gone:
+            self.agent.central_mpc_gone(old.mpc_gone)
+        pending = old.pending_plan
         if pending is not None:
             self.agent.receive_plan(*pending)
 
