@@ -158,6 +158,9 @@ class Sensors(Message, kw_only=True):
     """Torso x, y (m) and yaw (rad) in the world frame, noisy and drifting."""
     foot_forces: dict[Name, Float]
     """Normal force per foot (``left``, ``right``), N."""
+    com_reference: Vec2 | None = None
+    """The CoM reference the base is holding: x, y of the last ``com_cmd`` it took, m, world
+    (the setpoint a position-controlled robot reports back); None before the first one."""
 
 
 class RobotTruth(Message, kw_only=True):
@@ -236,6 +239,9 @@ class RobotState(Message, kw_only=True):
     """Estimated CoM x, y (m) and yaw (rad), world (odometry)."""
     com_vel: Vec2
     """m/s."""
+    com_reference: Vec2 | None = None
+    """The CoM reference this robot's base holds (``Sensors.com_reference``), m, world: a
+    restarted central MPC continues from it (:meth:`CentralMpc.start_from_references`)."""
     rp_error: Vec2
     """Relative position error RP_err (x along the carrying axis, y lateral), m."""
     relative_pose: Vec3

@@ -3,7 +3,8 @@
 :class:`Launched` starts the launcher on a free port under a fresh key root, writes its log
 to a file, and gives the test a bus session (:meth:`connect`), the latest message of any key
 it asked to keep, the real ``zenoh`` CLI pointed at the deployment's router, and what the log
-says (the MCAP path, a service's pid).
+says (the MCAP path, a service's pid). :func:`assert_transport_ok` is the paper's task judged
+from a run's report: goal reached, no collision, ZMP in support, CoMs within the arms' range.
 """
 
 from __future__ import annotations
@@ -17,9 +18,11 @@ import threading
 import uuid
 from pathlib import Path
 
+from common import config as cfg
 from common import messages as m
 from common.bus import Bus, BusConfig
 from common.net import free_port, port_open
+from services.recorder.analysis import RunReport
 from tests.conftest import ROOT, ZENOH_CLI, wait_for
 
 
@@ -126,3 +129,18 @@ class Launched:
         found = re.search(rf"{re.escape(service)} is up \(pid (\d+)\)", self.log())
         assert found, self.log()[-3000:]
         return int(found.group(1))
+
+
+def arm_range(scenario: cfg.Scenario) -> tuple[float, float]:
+    """CoM distances the arms can take: L ± both robots' hand range (m)."""
+    reach = 2 * scenario.arm.hand_range
+    return scenario.model.L - reach, scenario.model.L + reach
+
+
+def assert_transport_ok(report: RunReport, scenario: cfg.Scenario) -> None:
+    pc = scenario.planner
+    assert report.reached(pc.goal_tolerance_xy, pc.goal_tolerance_yaw), report.lines()
+    assert report.collision_ticks == 0, report.lines()
+    assert report.zmp_in_support_ratio >= 0.99, report.lines()
+    lo, hi = arm_range(scenario)
+    assert lo <= report.com_distance_range[0] and report.com_distance_range[1] <= hi, report.lines()

@@ -23,7 +23,7 @@ from services.launcher.composition import Composition
 from services.recorder.analysis import RunReport, analyse
 from services.recorder.reading import iter_run
 from tests.conftest import ROOT, wait_for
-from tests.deployment import Launched
+from tests.deployment import Launched, assert_transport_ok
 from tests.rrd import read_rrd
 
 pytestmark = pytest.mark.slow
@@ -65,21 +65,6 @@ class Run(Launched):
     def sim_time(self) -> float:
         truth = self.truth
         return -1.0 if truth is None else truth.header.stamp
-
-
-def arm_range(scenario: cfg.Scenario) -> tuple[float, float]:
-    """CoM distances the arms can take: L ± both robots' hand range (m)."""
-    reach = 2 * scenario.arm.hand_range
-    return scenario.model.L - reach, scenario.model.L + reach
-
-
-def assert_transport_ok(report: RunReport, scenario: cfg.Scenario) -> None:
-    pc = scenario.planner
-    assert report.reached(pc.goal_tolerance_xy, pc.goal_tolerance_yaw), report.lines()
-    assert report.collision_ticks == 0, report.lines()
-    assert report.zmp_in_support_ratio >= 0.99, report.lines()
-    lo, hi = arm_range(scenario)
-    assert lo <= report.com_distance_range[0] and report.com_distance_range[1] <= hi, report.lines()
 
 
 @pytest.fixture(scope="module")
@@ -261,7 +246,8 @@ def test_kill_9_of_the_mpc_stops_both_robots_on_the_same_tick_with_the_zmp_in_su
     tmp_path: Path,
 ) -> None:
     """Nothing moves the CoMs once the MPC is gone; robots walking on would step away from
-    them (the ZMP left the feet on a third of the ticks before the agents watched the MPC)."""
+    them: before the agents watched the MPC, the ZMP left the support polygon on 251 of the
+    325 ticks that followed, until the launcher had stopped everything."""
     run, report = _kill_9_mid_walk(tmp_path, "central_mpc")
     died_at = _read(run.mcap(), f"{run.root}/robot/1/com_cmd", m.ComCmd)[-1].header.stamp
     halted: dict[int, m.RobotState] = {}

@@ -157,6 +157,29 @@ def test_a_controller_rebuilt_for_new_parameters_continues_from_the_old_state():
     assert fresh.commands[1].com[0] - held[1].com[0] > 0.007  # what a fresh one does
 
 
+def test_a_controller_taking_over_held_references_continues_from_them_not_the_odometry():
+    """A restarted MPC process: the bases hold the last commands, each odometry reading is
+    off by its own drift (larger than jump_threshold after a minute); neither the first
+    command nor later readings may step the CoMs to the readings."""
+    mc, cfg = ModelConfig(), MpcConfig()
+    p1, p2 = pair_at(0.0)
+    s1, s2 = rest_steps(CentralMpc(mc, cfg), p1, p2)
+    drift = (np.array([0.025, 0.004]), np.array([-0.02, -0.01]))
+    readings = [np.array(p[:2]) + d for p, d in zip((p1, p2), drift, strict=True)]
+    ctl = CentralMpc(mc, cfg)
+    ctl.start_from_references([p1[:2], p2[:2]], readings)
+    for k in range(3):
+        cmds = ctl.stand(*readings, k * mc.T, safe_stop=True)
+        for c, p in zip(cmds, (p1, p2), strict=True):
+            np.testing.assert_allclose(c.com, p[:2])
+    out = ctl.step(*readings, s1, s2, 1.0, 3 * mc.T)
+    for c, p in zip(out.commands, (p1, p2), strict=True):
+        np.testing.assert_allclose(c.com, p[:2], atol=1e-6)  # at rest: it stays
+    assert not ctl.detected_errors  # the drift is no slip
+    with pytest.raises(ValueError, match="has a state"):
+        ctl.start_from_references([p1[:2], p2[:2]], readings)
+
+
 def test_state_outside_the_delta_bound_is_solved_not_safe_stopped():
     # Δx_c = 0 now, eq. 20 asks 3-4 cm: infeasible as a hard bound at k+1, soft here
     cfg = MpcConfig(zmp_constraints=True, e_minus=0.03, e_plus=0.04)

@@ -137,7 +137,8 @@ def test_a_user_stop_in_either_state_holds_and_its_end_resumes(mpc: MpcService) 
 
 
 def _standing(tick: int, com2_shift: float = 0.0, stop: str = "") -> dict[int, m.RobotState]:
-    """Both robots standing L apart along x (robot 2's reading shifted by ``com2_shift``, m)."""
+    """Both robots standing L apart along x (robot 2's reading shifted by ``com2_shift``, m),
+    their bases holding no CoM reference yet (a run's start)."""
     L = load_scenario().model.L
     states = {}
     for robot, x in ((1, 0.0), (2, L + com2_shift)):
@@ -145,7 +146,7 @@ def _standing(tick: int, com2_shift: float = 0.0, stop: str = "") -> dict[int, m
             sample(m.RobotState), header=_header(tick, f"robot_agent.{robot}"), robot=robot
         )
         states[robot] = msgspec.structs.replace(
-            state, com=[x, 0.0, 0.0], com_vel=[0.0, 0.0], stop_requested=stop
+            state, com=[x, 0.0, 0.0], com_vel=[0.0, 0.0], stop_requested=stop, com_reference=None
         )
     return states
 
@@ -216,3 +217,24 @@ def test_a_parameter_change_mid_walk_continues_from_the_same_state(mpc: MpcServi
     mpc.control(6 / 60, 6, _standing(5, 0.008), footsteps, alive)  # readings drifted 8 mm
     for cmd, point in zip(published[-1], before, strict=True):
         assert np.linalg.norm(cmd.com - point) < 1e-3, (cmd.com, point)
+
+
+def test_a_restarted_mpc_continues_from_the_references_the_robots_hold_not_the_odometry(
+    mpc: MpcService,
+) -> None:
+    """The fixture's MPC is fresh, as a process restarted mid-run. After a minute of walking
+    each robot's odometry has drifted ≈ 2.5 cm its own way from the references its base
+    holds (the last commands of the MPC before)."""
+    footsteps, alive = _standing_footsteps(), {1: True, 2: True}
+    published = _record_published(mpc)
+    L = load_scenario().model.L
+    held = {1: [0.0, 0.0], 2: [L, 0.0]}
+    drift = {1: 0.025, 2: -0.02}
+    for tick in (5, 6, 7):
+        states = _standing(tick - 1)
+        for robot, state in states.items():
+            reading = [held[robot][0] + drift[robot], 0.0, 0.0]
+            states[robot] = msgspec.structs.replace(state, com=reading, com_reference=held[robot])
+        mpc.control(tick / 60, tick, states, footsteps, alive)
+        for cmd in published[-1]:
+            assert np.linalg.norm(cmd.com - held[cmd.robot]) < 1e-3, (cmd.robot, cmd.com)

@@ -120,3 +120,19 @@ def test_arm_error_grows_with_pulling_force_at_the_configured_stiffness():
     expected = (-df / 2) * PITCH_LEVERS["shoulder_pitch"] / world.scenario.arm.servo_kp
     assert abs(de) == pytest.approx(expected, rel=0.3)
     assert abs(de) > 5 * world.scenario.sim.encoder_resolution  # well above the encoder step
+
+
+def test_the_sensors_report_the_com_reference_the_base_holds_once_commanded():
+    """None from the reset to the first CoM command, then that command's CoM, kept while no
+    newer one comes (the setpoint a position-controlled robot reports back)."""
+    world = default_world()
+    poses = start_poses(world)
+    world.step()
+    assert world.sensors(1).com_reference is None
+    cmd = com_cmd(world, 1, poses[1][0] + 0.01, poses[1][1], poses[1][2])
+    world.step({1: cmd})
+    world.step()
+    assert world.sensors(1).com_reference == cmd.com
+    assert world.sensors(2).com_reference is None
+    world.reset()
+    assert world.sensors(1).com_reference is None

@@ -164,6 +164,30 @@ class CentralMpc:
         self.offsets = other.offsets
         self.detected_errors = other.detected_errors
 
+    @property
+    def has_state(self) -> bool:
+        """False until the first reading (or :meth:`start_from_references`) set the state."""
+        return self._state is not None
+
+    def start_from_references(
+        self, references: Sequence[npt.ArrayLike], measured: Sequence[npt.ArrayLike]
+    ) -> None:
+        """A fresh controller taking over robots whose bases already hold CoM references
+        (x, y, m, world: ``RobotState.com_reference``, the last commands of a controller
+        before this one), with the CoMs ``measured`` by odometry: the state starts at rest on
+        the references, and the drift estimate at the readings' offset from them.
+
+        A restarted MPC process started from the readings instead, and after a minute of
+        walking each robot's odometry has drifted about 2.5 cm its own way: the first
+        command stepped each CoM by its drift, as a stop and resume once did.
+        """
+        if self._state is not None:
+            raise ValueError("start_from_references() on a controller that has a state")
+        refs = [np.asarray(r, dtype=float)[:2].copy() for r in references]
+        readings = [np.asarray(c, dtype=float)[:2] for c in measured]
+        self._state = [_RobotState(r, np.zeros(2), np.zeros(2)) for r in refs]
+        self._bias = [c - r for c, r in zip(readings, refs, strict=True)]
+
     # -- state -------------------------------------------------------------------------------
 
     def _update_state(

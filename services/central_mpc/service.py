@@ -21,6 +21,8 @@ Safe stop (hold the CoMs where the MPC's state has them, zero velocity, ``safe_s
 a robot silent for more than ``mpc.stale_ticks`` ticks, or its agent's liveliness token
 gone, or a failed solve. The reason goes to ``<root>/central_mpc/error`` once per episode;
 control resumes when the inputs return, from where the pair was held (the state is kept).
+A restarted MPC process continues from the CoM references the robots' bases hold (the last
+commands of the one before, ``RobotState.com_reference``), not from the drifted odometry.
 A user stop (``cmd/stop``) holds the same way, without an error, on the tick the agents
 hold: from the tick after either agent's state has ``stop_requested`` set (the MPC reads no
 ``cmd/stop`` itself, so it cannot hold a tick before or after them).
@@ -194,6 +196,7 @@ class MpcService:
         alive: dict[int, bool],
     ) -> None:
         reason = self._unsafe(tick, states, alive)
+        self._take_over(states)
         # A user stop holds on the tick the agents hold: from the tick after either agent's
         # state says it was asked for one (RobotState.stop_requested; the states are k − 1's).
         user_stop = next((s.stop_requested for s in states.values() if s.stop_requested), "")
@@ -221,6 +224,23 @@ class MpcService:
             self._safe_stop(stamp, tick, states, user_stop, user=True)
         else:
             self._safe_stop(stamp, tick, states, reason)
+
+    def _take_over(self, states: dict[int, m.RobotState]) -> None:
+        """A fresh controller (this process just started) with robots whose bases already
+        hold CoM references (an MPC before this one commanded them): continue from those
+        references, not from the drifted odometry (:meth:`CentralMpc.start_from_references`).
+        At a run's start the bases hold none yet, and the first readings start the state."""
+        if self.mpc.has_state or len(states) < 2:
+            return
+        refs = [states[i].com_reference for i in (1, 2)]
+        if refs[0] is None or refs[1] is None:
+            return
+        self.mpc.start_from_references(refs, [states[i].com for i in (1, 2)])
+        self.svc.log.info(
+            "took over the held CoM references",
+            robot1=",".join(f"{v:.4f}" for v in refs[0]),
+            robot2=",".join(f"{v:.4f}" for v in refs[1]),
+        )
 
     def _unsafe(
         self, tick: int, states: dict[int, m.RobotState], alive: dict[int, bool]

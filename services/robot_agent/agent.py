@@ -258,6 +258,7 @@ class RobotAgent:
             robot=self.robot,
             com=com,
             com_vel=vel,
+            com_reference=sensors.com_reference,
             rp_error=[self._rp[0], self._rp[1]],
             relative_pose=list(self._relative),
             hand_position_error=[float(v) for v in P_e],

@@ -100,6 +100,8 @@ class _RobotState:
     feet: dict[str, FootPose] = field(default_factory=dict)
     held: bool = False
     """Holding still since hold() (cleared by the next CoM command)."""
+    commanded: bool = False
+    """A CoM command was taken since the reset: ``com_ref`` is reported in the sensors."""
 
 
 class _Drive(NamedTuple):
@@ -227,6 +229,7 @@ class SimWorld:
         for robot, cmd in com_cmds.items():
             st = self._robots[robot]
             st.held = False
+            st.commanded = True
             st.com_ref = np.array(cmd.com, dtype=float)
             st.com_vel = np.array(cmd.com_vel, dtype=float)
             st.com_acc = np.array(cmd.com_acc, dtype=float)
@@ -283,7 +286,9 @@ class SimWorld:
         Joint encoders are quantized to SimConfig.encoder_resolution; motor position errors are
         q_d − q (eq. 28) with the quantized q; IMU in the torso frame with seeded noise;
         odometry = the torso pose in the robot's own frame (a slip is not seen) with seeded
-        noise and drift; foot forces = the support's normal force shared by the lever rule.
+        noise and drift; foot forces = the support's normal force shared by the lever rule;
+        the CoM reference the base holds, once it took a command (the robot's own setpoint,
+        in its own frame: no slip or drift in it).
         """
         if robot not in pair.ROBOTS:
             raise ValueError(f"robot must be 1 or 2, got {robot!r}")
@@ -327,6 +332,7 @@ class SimWorld:
                 "left": max(0.0, forces["left"] + s_ff * z[8]),
                 "right": max(0.0, forces["right"] + s_ff * z[9]),
             },
+            com_reference=st.com_ref.tolist() if st.commanded else None,
         )
 
     def truth(self, seq: int = 0, sender: str = "simulator") -> Truth:
