@@ -265,6 +265,9 @@ class RobotState(Message, kw_only=True):
     not yet resumed) or the central MPC gone (its liveliness token vanished). Both agents hold
     from the tick after either one's state says so, so that the pair stops (and resumes) on
     the same tick however the news reached each of them."""
+    plan_stamp: Float | None = None
+    """Stamp of the planner's footsteps this agent walks, s; None before the first. Each agent
+    stops while its partner's differs (:class:`~services.robot_agent.agent.RobotAgent`)."""
     object_pose: Vec3 | None = None
     """T_ob^{r_i} of eq. 21: table centre x, y (m) and yaw (rad) in this torso's frame; the
     partner combines it with its own into the relative pose (eq. 22)."""

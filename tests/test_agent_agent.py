@@ -156,3 +156,59 @@ def test_the_mpc_gone_stops_both_robots_on_the_same_tick_and_they_walk_on_when_i
     assert all(w1 == w2 for w1, w2 in walking)
     assert not any(walking[110]) and walking[-1] == (True, True)
     assert agents[1].schedule.plan_time == pytest.approx(agents[2].schedule.plan_time)
+
+
+def test_a_partner_without_the_plan_stops_the_pair_until_both_have_the_next_one(arm):
+    """Agent 2 restarted fresh (no plan) at tick 60; a new plan reaches both at tick 120."""
+    sc, agents, odom = make_pair(arm)
+    last: dict[int, RobotState | None] = {1: None, 2: None}
+    walking, reasons = [], []
+    for tick in range(200):
+        if tick == 60:
+            agents[2] = RobotAgent(2, sc, arm=arm, collides=lambda x, y, yaw: False)
+        if tick == 120:
+            for i in (1, 2):
+                agents[i].receive_plan(nominal(robot=i), stamp=tick * DT)
+        out = {i: agents[i].step(sensors(i, tick, arm, odom[i]), last[3 - i]) for i in (1, 2)}
+        last = {i: out[i].state for i in (1, 2)}
+        walking.append((out[1].state.walking, out[2].state.walking))
+        reasons.append(out[1].state.reason)
+    timeout = sc.fsm.partner_timeout_ticks
+    assert walking[59] == (True, True) and reasons[59] == ""
+    assert reasons[60 + timeout] == "" and reasons[61 + timeout] == "partner has no plan"
+    swing = round((1 - sc.gait.double_support_ratio) * sc.gait.step_duration / DT) + 1
+    assert not any(w1 for w1, _ in walking[61 + timeout + swing : 120])  # feet down by then
+    assert walking[-1] == (True, True)  # the next plan, both on it
+    assert all(w1 == w2 for w1, w2 in walking[120:])
+
+
+def test_a_new_plan_reaching_both_agents_mid_walk_does_not_stop_them(arm):
+    _, agents, odom = make_pair(arm)
+    last: dict[int, RobotState | None] = {1: None, 2: None}
+    for tick in range(150):
+        if tick == 70:
+            for i in (1, 2):
+                agents[i].receive_plan(nominal(robot=i), stamp=tick * DT)
+        out = {i: agents[i].step(sensors(i, tick, arm, odom[i]), last[3 - i]) for i in (1, 2)}
+        last = {i: out[i].state for i in (1, 2)}
+        if tick > 0:  # tick 0 has no partner state yet
+            assert out[1].state.reason == out[2].state.reason == "", tick
+
+
+def test_a_partner_back_from_silence_without_the_plan_never_releases_the_hold(arm):
+    """Agent 2 killed at tick 50 (robot 1 holds, partner silent), a fresh one from tick 90."""
+    sc, agents, odom = make_pair(arm)
+    last: dict[int, RobotState | None] = {1: None, 2: None}
+    walking = []
+    for tick in range(150):
+        if tick == 90:
+            agents[2] = RobotAgent(2, sc, arm=arm, collides=lambda x, y, yaw: False)
+        partner = last[2] if tick < 50 or tick > 90 else None
+        out1 = agents[1].step(sensors(1, tick, arm, odom[1]), partner)
+        if tick < 50 or tick >= 90:
+            last[2] = agents[2].step(sensors(2, tick, arm, odom[2]), last[1]).state
+        last[1] = out1.state
+        walking.append(out1.state.walking)
+    halted = walking.index(False, 50)
+    assert not any(walking[halted:]), f"robot 1 walked again on tick {walking.index(True, halted)}"
+    assert out1.state.reason == "partner has no plan"

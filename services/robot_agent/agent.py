@@ -15,6 +15,10 @@ Partner silent (no state, no table pose, or older than ``fsm.partner_timeout_tic
 stop walking with both feet down (at once in double support), hold the arms, say why;
 resume when it is back.
 
+Partner on another plan (its state's ``plan_stamp`` differs from this agent's for more than
+``fsm.partner_timeout_ticks`` ticks: it restarted with none, or missed a plan): stop walking
+with both feet down, arms compliant, until both walk the same plan again (the next goal).
+
 Central MPC gone (:meth:`RobotAgent.central_mpc_gone`, from its liveliness): nothing moves
 the CoMs any more while the feet would go on stepping, so the pair stops as on a user stop,
 both robots on the same tick (``RobotState.stop_requested``), and walks on when it is back.
@@ -127,6 +131,11 @@ class RobotAgent:
         self._rest_cache: dict[float, float] = {}
         self.pending_plan: tuple[list[Footstep], float] | None = None
         """A received plan and its stamp, s, until it takes effect (:meth:`receive_plan`)."""
+        self.plan_stamp: float | None = None
+        """Stamp of the plan in effect (the planner's message), s; None before the first."""
+        self._plan_sent: float | None = None
+        """``plan_stamp`` of the last state published (tick k − 1)."""
+        self._plan_mismatch_ticks = 0
 
     # -- commands ------------------------------------------------------------------------
 
@@ -135,6 +144,7 @@ class RobotAgent:
         now on. A plan received from the planner goes through :meth:`receive_plan`."""
         self.schedule.load(steps, stamp)
         self.fsm.reset()
+        self.plan_stamp = stamp
 
     def receive_plan(self, steps: Sequence[Footstep], stamp: float) -> None:
         """A plan from the planner, stamped ``stamp`` (s): it takes effect on the first tick
@@ -185,6 +195,24 @@ class RobotAgent:
         if sensors.header.tick - partner.header.tick > self.scenario.fsm.partner_timeout_ticks:
             return f"partner silent since tick {partner.header.tick}"
         return ""
+
+    def _other_plan(self, partner: RobotState) -> str:
+        """Why the partner walks another plan than this agent, "" if it does not.
+
+        Both switch plans on the same tick, and the partner's state of k − 1 is compared with
+        this agent's of k − 1, so in lockstep they never differ in a normal run. While walking
+        a difference counts only after ``fsm.partner_timeout_ticks`` (a real-time state may
+        lag a tick or two); while holding it counts at once, or a partner back from a restart,
+        without the plan, would release the hold for those ticks.
+        """
+        if partner.plan_stamp == self._plan_sent:
+            self._plan_mismatch_ticks = 0
+            return ""
+        self._plan_mismatch_ticks += 1
+        grace = self.scenario.fsm.partner_timeout_ticks
+        if self._plan_mismatch_ticks <= grace and not self.schedule.holding:
+            return ""
+        return "partner has no plan" if partner.plan_stamp is None else "partner on another plan"
 
     def step(self, sensors: Sensors, partner: RobotState | None) -> AgentOutput:
         """One control tick (see the module docstring)."""
@@ -237,7 +265,8 @@ class RobotAgent:
         # swing — a step out of phase for good.
         wanted = self._stop_wanted or self._mpc_gone
         user_stop = self._stop_sent or (partner.stop_requested if partner is not None else "")
-        reason = user_stop or silent
+        other_plan = self._other_plan(partner) if partner is not None and not silent else ""
+        reason = user_stop or silent or other_plan
         if reason:
             self.schedule.hold(reason)
         elif self.schedule.holding:
@@ -271,6 +300,7 @@ class RobotAgent:
             reason=reason,
             stop_requested=wanted,
             object_pose=list(table),
+            plan_stamp=self.plan_stamp,
         )
         steps = Footsteps(
             header=hdr,
@@ -283,6 +313,7 @@ class RobotAgent:
             header=hdr, robot=self.robot, joint_targets=self.compliance.joint_targets()
         )
         self._stop_sent = wanted
+        self._plan_sent = self.plan_stamp
         return AgentOutput(state=state, footsteps=steps, arm_cmd=arm_cmd)
 
     def _apply_due_plan(self, t: float) -> None:

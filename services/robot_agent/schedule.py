@@ -14,11 +14,11 @@ step (a cumulative offset), since the aim is to make up the position error for g
 modified footprint is checked with ``collides`` (the scenario map) and falls back to the
 unmodified step when it collides.
 
-Holding (partner silent, stop command) stops the robot with both feet down as soon as it
-can: with both feet on the ground (double support) the plan clock freezes at once, so no
-foot lifts; with a foot in the air it runs on until that foot lands and freezes there. A
-hold therefore takes at most one swing (``(1 − double_support_ratio) · step_duration``,
-0.42 s by default), never a whole step.
+Holding (partner silent or on another plan, stop command, MPC gone) stops the robot with
+both feet down as soon as it can: with both feet on the ground (double support) the plan
+clock freezes at once, so no foot lifts; with a foot in the air it runs on until that foot
+lands and freezes there. A hold therefore takes at most one swing
+(``(1 − double_support_ratio) · step_duration``, 0.42 s by default), never a whole step.
 """
 
 from __future__ import annotations

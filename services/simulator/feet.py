@@ -64,3 +64,17 @@ def split_by_side(steps: list[Footstep]) -> dict[str, list[Footstep]]:
     for v in out.values():
         v.sort(key=lambda s: s.t_start)
     return out
+
+
+def steps_begun(steps: list[Footstep], t: float) -> list[Footstep]:
+    """The footsteps of ``steps`` begun by time ``t`` (s): supports under way or past, and a
+    swing in the air (its foot lands). A robot whose agent is gone takes no other step."""
+    begun: list[Footstep] = []
+    for side_steps in split_by_side(steps).values():
+        prev_end: float | None = None
+        for step in side_steps:
+            if step.t_start > t and (prev_end is None or prev_end > t):
+                break  # its foot has not lifted yet
+            begun.append(step)
+            prev_end = step.t_end
+    return begun

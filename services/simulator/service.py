@@ -11,7 +11,8 @@ and steps the physics to k + 1.
   liveliness token). If one does not come within ``sim.lockstep_timeout_s`` the robots hold
   still for that tick and the reason goes to ``<root>/simulator/error``. Before tick 0 it
   waits for the MPC and both agents to be alive, and with ``--wait-for-plan`` for the
-  planner's footsteps, so that a run is the same every time.
+  planner's footsteps, so that a run is the same every time. A robot whose agent's token is
+  gone finishes the step it is in and takes no other (:meth:`SimWorld.end_steps`).
 - **Real time** (``--realtime``): ticks on the wall clock and uses the latest commands; a
   tick whose commands are not all in by its deadline counts as a deadline miss (in the clock
   message and the status). Status also carries the tick latency (sensors published →
@@ -61,6 +62,8 @@ class SimService:
         self._steps: dict[int, m.Footsteps] = {}
         self._alive = dict.fromkeys(PRODUCERS, False)
         self._plan_seen = False
+        self._steps_lost: set[int] = set()
+        """Robots whose agent's token went: end their steps before the next physics step."""
         self._faults: queue.SimpleQueue[m.Message] = queue.SimpleQueue()
         self.deadline_misses = 0
         self.latencies_us: collections.deque[float] = collections.deque(maxlen=100_000)
@@ -117,6 +120,10 @@ class SimService:
         if name in self._alive:
             with self._cond:
                 self._alive[name] = alive
+                if name.startswith("robot_agent.") and not alive:
+                    # Its last footsteps run seconds ahead: walked on, they would carry the
+                    # feet away from a CoM the MPC holds still.
+                    self._steps_lost.add(int(name[-1]))
                 self._cond.notify_all()
             self.svc.log.info("peer liveliness", peer=name, alive=alive)
 
@@ -210,6 +217,10 @@ class SimService:
                         timeout,
                     )
                 missing = self._expected(tick, sensing)
+                for robot in self._steps_lost:
+                    self._steps.pop(robot, None)
+                    self.world.end_steps(robot)
+                self._steps_lost.clear()
                 com = dict(self._com)
                 arm = dict(self._arm)
                 steps = {i: list(s.steps) for i, s in self._steps.items()}

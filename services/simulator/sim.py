@@ -16,7 +16,8 @@ Conventions:
   base tracks it with a force-limited PD plus acceleration feed-forward (M ẍ_ref).
 - Commands persist: a robot missing from ``com_cmds`` keeps its last CoM reference (extrapolated
   by nothing: it stays), from ``arm_cmds`` its last joint targets, from ``footsteps`` its last
-  footstep list.
+  footstep list; a new footstep list starts from where the feet are. ``end_steps(i)``: robot
+  i finishes the step it is in and takes no other (its agent is gone).
 - Everything is deterministic: the noise of robot i at tick k is drawn from
   ``numpy.random.default_rng([seed, i, k])``, independent of how often sensors() is called.
 
@@ -58,7 +59,7 @@ from common.messages import (
 from common.model import planned_rest_delta_xc
 from common.robot_model import ARM_JOINTS
 from services.simulator import faults as faults_mod
-from services.simulator.feet import FootPose, foot_pose, split_by_side
+from services.simulator.feet import FootPose, foot_pose, split_by_side, steps_begun
 from services.simulator.world import PAYLOAD_SIZE, build_model
 from services.simulator.zmp import (
     Vec2,
@@ -237,8 +238,26 @@ class SimWorld:
         for robot, cmd in arm_cmds.items():
             self._robots[robot].arm_targets.update(cmd.joint_targets)
         for robot, steps in footsteps.items():
-            self._robots[robot].steps = split_by_side(list(steps))
+            st = self._robots[robot]
+            # Where a foot goes when no step covers or precedes the time: where it is now.
+            # From the reset pose instead, an empty list (a restarted agent's) put the feet
+            # back at the start of the run.
+            st.rest = self._feet_in_own_frame(st)
+            st.steps = split_by_side(list(steps))
         self._advance()
+
+    @staticmethod
+    def _feet_in_own_frame(st: _RobotState) -> dict[str, FootPose]:
+        """Each foot where it is now, on the ground, in the robot's own frame (slip removed)."""
+        dx, dy = st.slip_offset.tolist()
+        return {side: FootPose(f.x - dx, f.y - dy, 0.0, f.yaw, True) for side, f in st.feet.items()}
+
+    def end_steps(self, robot: int) -> None:
+        """Robot ``robot``'s agent is gone: it finishes the step it is in (a foot in the air
+        lands) and takes no other, until new footsteps come."""
+        st = self._robots[robot]
+        steps = [step for side in SIDES for step in st.steps[side]]
+        st.steps = split_by_side(steps_begun(steps, self.time))
 
     def hold(self) -> None:
         """One tick with both robots holding still (commands timed out).
@@ -257,10 +276,7 @@ class SimWorld:
             st.com_vel = np.zeros(2)
             st.com_acc = np.zeros(2)
             st.yaw_ref = float(q[2])
-            st.rest = {
-                side: FootPose(f.x - st.slip_offset[0], f.y - st.slip_offset[1], 0.0, f.yaw, True)
-                for side, f in st.feet.items()
-            }
+            st.rest = self._feet_in_own_frame(st)
             st.steps = {"left": [], "right": []}
         self._advance()
 
