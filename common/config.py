@@ -182,7 +182,9 @@ class FsmConfig(Section, kw_only=True):
     and so the MPC, switch to it on the same tick whatever the delivery delay (lockstep
     determinism). A plan that arrives later takes effect at once."""
     partner_timeout_ticks: int = 3
-    """The partner's state older than this many ticks counts as silent: stop and hold."""
+    """The partner's state older than this many ticks counts as silent: stop and hold. Also
+    how many ticks a walking pair's plans may differ (a real-time state's lag) before the
+    agent stops for a partner on another plan."""
     publish_horizon: float = 3.0
     """Publish the footsteps starting within this time ahead, s (≥ the MPC horizon N·T)."""
     footsteps_republish_s: float = 1.0

@@ -15,9 +15,10 @@ Partner silent (no state, no table pose, or older than ``fsm.partner_timeout_tic
 stop walking with both feet down (at once in double support), hold the arms, say why;
 resume when it is back.
 
-Partner on another plan (its state's ``plan_stamp`` differs from this agent's for more than
-``fsm.partner_timeout_ticks`` ticks: it restarted with none, or missed a plan): stop walking
-with both feet down, arms compliant, until both walk the same plan again (the next goal).
+Partner on another plan (its state's ``plan_stamp`` differs from this agent's: it restarted
+with none, or missed a plan; while walking only after ``fsm.partner_timeout_ticks`` ticks):
+stop walking with both feet down, arms compliant, until both walk the same plan again (the
+next goal).
 
 Central MPC gone (:meth:`RobotAgent.central_mpc_gone`, from its liveliness): nothing moves
 the CoMs any more while the feet would go on stepping, so the pair stops as on a user stop,
