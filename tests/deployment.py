@@ -4,7 +4,8 @@
 to a file, and gives the test a bus session (:meth:`connect`), the latest message of any key
 it asked to keep, the real ``zenoh`` CLI pointed at the deployment's router, and what the log
 says (the MCAP path, a service's pid). :func:`assert_transport_ok` is the paper's task judged
-from a run's report: goal reached, no collision, ZMP in support, CoMs within the arms' range.
+from a run's report: goal reached, no collision, ZMP in support, CoMs within the arms' range
+(:func:`assert_carried_safely` all but the goal); :func:`read_messages` reads one key back.
 """
 
 from __future__ import annotations
@@ -17,13 +18,17 @@ import sys
 import threading
 import uuid
 from pathlib import Path
+from typing import TypeVar
 
 from common import config as cfg
 from common import messages as m
 from common.bus import Bus, BusConfig
 from common.net import free_port, port_open
 from services.recorder.analysis import RunReport
+from services.recorder.reading import iter_run
 from tests.conftest import ROOT, ZENOH_CLI, wait_for
+
+M = TypeVar("M", bound=m.Message)
 
 
 class Launched:
@@ -137,10 +142,21 @@ def arm_range(scenario: cfg.Scenario) -> tuple[float, float]:
     return scenario.model.L - reach, scenario.model.L + reach
 
 
-def assert_transport_ok(report: RunReport, scenario: cfg.Scenario) -> None:
-    pc = scenario.planner
-    assert report.reached(pc.goal_tolerance_xy, pc.goal_tolerance_yaw), report.lines()
+def assert_carried_safely(report: RunReport, scenario: cfg.Scenario) -> None:
+    """No collision, the ZMP in support on ≥ 99 % of ticks, the CoMs within the arms' range."""
     assert report.collision_ticks == 0, report.lines()
     assert report.zmp_in_support_ratio >= 0.99, report.lines()
     lo, hi = arm_range(scenario)
     assert lo <= report.com_distance_range[0] and report.com_distance_range[1] <= hi, report.lines()
+
+
+def assert_transport_ok(report: RunReport, scenario: cfg.Scenario) -> None:
+    """The goal reached within the planner's tolerances, and carried safely there."""
+    pc = scenario.planner
+    assert report.reached(pc.goal_tolerance_xy, pc.goal_tolerance_yaw), report.lines()
+    assert_carried_safely(report, scenario)
+
+
+def read_messages(path: Path, key: str, kind: type[M]) -> list[M]:
+    """Every message recorded on ``key`` in the MCAP at ``path``, decoded as ``kind``."""
+    return [m.decode(r.payload, kind) for r in iter_run(path) if r.key == key]

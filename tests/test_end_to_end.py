@@ -23,7 +23,7 @@ from services.launcher.composition import Composition
 from services.recorder.analysis import RunReport, analyse
 from services.recorder.reading import iter_run
 from tests.conftest import ROOT, wait_for
-from tests.deployment import Launched, assert_transport_ok
+from tests.deployment import Launched, assert_transport_ok, read_messages
 from tests.rrd import read_rrd
 
 pytestmark = pytest.mark.slow
@@ -233,7 +233,7 @@ def _kill_9_mid_walk(tmp_path: Path, service: str) -> tuple[Run, RunReport]:
 def test_kill_9_of_an_agent_stops_the_others_safely_and_keeps_the_record(tmp_path: Path) -> None:
     run, report = _kill_9_mid_walk(tmp_path, "robot_agent.2")
     died_at = report.states[2][-1].header.stamp
-    plans = _read(run.mcap(), f"{run.root}/robot/1/com_cmd", m.ComCmd)
+    plans = read_messages(run.mcap(), f"{run.root}/robot/1/com_cmd", m.ComCmd)
     stopped = [c.header.stamp for c in plans if c.safe_stop and c.header.stamp > died_at]
     assert stopped and stopped[0] - died_at <= 0.5, "MPC did not safe-stop within 0.5 s"
     partner = [s for s in report.states[1] if s.header.stamp > died_at]
@@ -249,7 +249,7 @@ def test_kill_9_of_the_mpc_stops_both_robots_on_the_same_tick_with_the_zmp_in_su
     them: before the agents watched the MPC, the ZMP left the support polygon on 251 of the
     325 ticks that followed, until the launcher had stopped everything."""
     run, report = _kill_9_mid_walk(tmp_path, "central_mpc")
-    died_at = _read(run.mcap(), f"{run.root}/robot/1/com_cmd", m.ComCmd)[-1].header.stamp
+    died_at = read_messages(run.mcap(), f"{run.root}/robot/1/com_cmd", m.ComCmd)[-1].header.stamp
     halted: dict[int, m.RobotState] = {}
     for robot in (1, 2):
         after = [s for s in report.states[robot] if s.header.stamp > died_at]
@@ -265,10 +265,6 @@ def test_kill_9_of_the_mpc_stops_both_robots_on_the_same_tick_with_the_zmp_in_su
     assert after[-1].header.stamp - died_at >= 1.0, "the simulator stopped with the MPC"
     outside = [t.header.tick for t in after if not all(r.zmp_in_support for r in t.robots)]
     assert not outside, f"ZMP outside the support polygon on ticks {outside}"
-
-
-def _read(path: Path, key: str, kind: type[m.Message]) -> list:
-    return [m.decode(r.payload, kind) for r in iter_run(path) if r.key == key]
 
 
 def test_relative_pose_estimate_is_within_5_mm_of_truth_while_walking(default_run) -> None:

@@ -19,9 +19,8 @@ import pytest
 from common import config as cfg
 from common import messages as m
 from services.recorder.analysis import RunReport, analyse
-from services.recorder.reading import iter_run
 from tests.conftest import Proc, start_router, wait_for
-from tests.deployment import arm_range
+from tests.deployment import assert_carried_safely, read_messages
 
 pytestmark = pytest.mark.slow
 
@@ -107,14 +106,6 @@ def _run(tmp: Path, scenario: Callable[[Services], None]) -> tuple[Services, Pat
     return services, mcap, report
 
 
-def _assert_safe(report: RunReport, scenario: cfg.Scenario) -> None:
-    """No collision, the ZMP in support, the CoMs within the arms' range (goal aside)."""
-    assert report.collision_ticks == 0, report.lines()
-    assert report.zmp_in_support_ratio >= 0.99, report.lines()
-    lo, hi = arm_range(scenario)
-    assert lo <= report.com_distance_range[0] and report.com_distance_range[1] <= hi, report.lines()
-
-
 def test_a_restarted_mpc_takes_over_from_the_held_commands_and_the_pair_walks_on_in_sync(
     tmp_path: Path,
 ) -> None:
@@ -129,9 +120,7 @@ def test_a_restarted_mpc_takes_over_from_the_held_commands_and_the_pair_walks_on
         services.wait_sim(times["restarted"] + 10.0, "10 s of walking after the restart")
 
     services, mcap, report = _run(tmp_path, scenario)
-    commands = [
-        m.decode(r.payload, m.ComCmd) for r in iter_run(mcap) if r.key.endswith("/robot/1/com_cmd")
-    ]
+    commands = read_messages(mcap, f"{services.env.root}/robot/1/com_cmd", m.ComCmd)
     # The MPC's gap: the one pause of more than half a second between two commands.
     pairs = itertools.pairwise(commands)
     gaps = [(a, b) for a, b in pairs if b.header.stamp - a.header.stamp > 0.5]
@@ -140,7 +129,7 @@ def test_a_restarted_mpc_takes_over_from_the_held_commands_and_the_pair_walks_on
     step = math.dist(before.com, after.com)
     stepped = f"the restarted MPC stepped robot 1's CoM by {step * 100:.2f} cm"
     assert step < 1e-3, "\n".join([stepped, *report.lines()])
-    _assert_safe(report, services.scenario)
+    assert_carried_safely(report, services.scenario)
     assert report.fsm_states_seen == {1}, report.lines()  # RP_err within eps1 throughout
     assert any(s.walking for s in report.states[1] if s.header.stamp > times["restarted"])
     for robot in (1, 2):
@@ -172,7 +161,7 @@ def test_a_restarted_agent_has_no_plan_so_the_pair_holds_until_the_next_goal(
         services.wait_sim(times["goal"] + 10.0, "10 s of walking on the new plan")
 
     services, _, report = _run(tmp_path, scenario)
-    _assert_safe(report, services.scenario)
+    assert_carried_safely(report, services.scenario)
     assert report.fsm_states_seen == {1}, report.lines()
     by_tick = {s.header.tick: s for s in report.states[2]}
     alone = [

@@ -12,9 +12,9 @@ def _step(side: str, x: float, t_start: float, t_end: float) -> Footstep:
 def test_steps_begun_keep_supports_and_the_swing_in_the_air_only():
     left = [_step("left", 0.0, 0.0, 1.0), _step("left", 0.1, 1.4, 2.4), _step("left", 0.2, 2.8, 4)]
     right = [_step("right", 0.0, 0.0, 1.7), _step("right", 0.15, 2.1, 3.1)]
-    begun = steps_begun(left + right, 1.2)  # the left foot swings (lifted at 1.0)
-    assert begun == [*left[:2], right[0]]  # the right one has not lifted: it stays
-    assert steps_begun(left + right, 0.5) == [left[0], right[0]]
+    assert steps_begun(left, 1.2) == left[:2]  # the left foot swings (lifted at 1.0)
+    assert steps_begun(right, 1.2) == right[:1]  # the right one has not lifted: it stays
+    assert (steps_begun(left, 0.5), steps_begun(right, 0.5)) == (left[:1], right[:1])
 
 
 def _walk(world, poses, ticks: int) -> list[Footstep]:

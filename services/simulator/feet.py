@@ -67,14 +67,13 @@ def split_by_side(steps: list[Footstep]) -> dict[str, list[Footstep]]:
 
 
 def steps_begun(steps: list[Footstep], t: float) -> list[Footstep]:
-    """The footsteps of ``steps`` begun by time ``t`` (s): supports under way or past, and a
-    swing in the air (its foot lands). A robot whose agent is gone takes no other step."""
+    """One foot's footsteps (sorted by t_start) begun by time ``t`` (s): supports under way or
+    past, and a swing in the air (the foot lands). A robot whose agent is gone takes no other
+    step."""
     begun: list[Footstep] = []
-    for side_steps in split_by_side(steps).values():
-        prev_end: float | None = None
-        for step in side_steps:
-            if step.t_start > t and (prev_end is None or prev_end > t):
-                break  # its foot has not lifted yet
-            begun.append(step)
-            prev_end = step.t_end
+    for step in steps:
+        lifted = bool(begun) and begun[-1].t_end <= t  # the swing to this step has begun
+        if step.t_start > t and not lifted:
+            break
+        begun.append(step)
     return begun

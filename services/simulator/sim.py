@@ -256,8 +256,7 @@ class SimWorld:
         """Robot ``robot``'s agent is gone: it finishes the step it is in (a foot in the air
         lands) and takes no other, until new footsteps come."""
         st = self._robots[robot]
-        steps = [step for side in SIDES for step in st.steps[side]]
-        st.steps = split_by_side(steps_begun(steps, self.time))
+        st.steps = {side: steps_begun(st.steps[side], self.time) for side in SIDES}
 
     def hold(self) -> None:
         """One tick with both robots holding still (commands timed out).
