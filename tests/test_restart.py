@@ -125,19 +125,25 @@ def test_a_restarted_mpc_takes_over_from_the_held_commands_and_the_pair_walks_on
     pairs = itertools.pairwise(commands)
     gaps = [(a, b) for a, b in pairs if b.header.stamp - a.header.stamp > 0.5]
     assert len(gaps) == 1, [(a.header.stamp, b.header.stamp) for a, b in gaps]
-    before, after = gaps[0]
-    step = math.dist(before.com, after.com)
+    _, after = gaps[0]
+    # The base came to rest on its (settled) reference while the MPC was gone; the first
+    # command after the restart must continue from it.
+    held = [s for s in report.states[1] if s.header.stamp < after.header.stamp][-1]
+    assert held.com_reference is not None
+    step = math.dist(held.com_reference, after.com)
     stepped = f"the restarted MPC stepped robot 1's CoM by {step * 100:.2f} cm"
     assert step < 1e-3, "\n".join([stepped, *report.lines()])
     assert_carried_safely(report, services.scenario)
     assert report.fsm_states_seen == {1}, report.lines()  # RP_err within eps1 throughout
     assert any(s.walking for s in report.states[1] if s.header.stamp > times["restarted"])
+    # From the news of the MPC's end, a robot lands its swing foot (at most one swing) and
+    # walks no more until the restart.
+    g = services.scenario.gait
+    swing = (1 - g.double_support_ratio) * g.step_duration
     for robot in (1, 2):
-        down = [
-            s
-            for s in report.states[robot]
-            if times["killed"] + 0.5 < s.header.stamp < times["restarted"]
-        ]
+        states = [s for s in report.states[robot] if s.header.stamp < times["restarted"]]
+        news = next(s.header.stamp for s in states if s.reason == "central MPC gone")
+        down = [s for s in states if s.header.stamp > news + swing]
         assert down and not any(s.walking for s in down), f"robot {robot} walked without the MPC"
     log = services.procs["central_mpc"].log()
     assert "took over the held CoM references" in log, log[-3000:]

@@ -136,3 +136,19 @@ def test_the_sensors_report_the_com_reference_the_base_holds_once_commanded():
     assert world.sensors(2).com_reference is None
     world.reset()
     assert world.sensors(1).com_reference is None
+
+
+def test_settled_bases_rest_on_the_reference_their_sensors_report():
+    """The MPC gone mid-step: its last command carries velocity and acceleration. Re-applied,
+    it held the base 7.5 mm past the reported reference; settled, the base rests on it."""
+    world = default_world()
+    poses = start_poses(world)
+    x, y, yaw = poses[1]
+    cmd = com_cmd(world, 1, x, y + 0.002, yaw, vy=0.12, ay=0.6)
+    world.step({1: cmd})
+    world.settle_references()
+    for _ in range(60):
+        world.step()
+    reference = world.sensors(1).com_reference
+    com = world.truth().robots[0].com
+    assert math.hypot(com[0] - reference[0], com[1] - reference[1]) < 1e-3

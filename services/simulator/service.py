@@ -12,7 +12,8 @@ and steps the physics to k + 1.
   still for that tick and the reason goes to ``<root>/simulator/error``. Before tick 0 it
   waits for the MPC and both agents to be alive, and with ``--wait-for-plan`` for the
   planner's footsteps, so that a run is the same every time. A robot whose agent's token is
-  gone finishes the step it is in and takes no other (:meth:`SimWorld.end_steps`).
+  gone finishes the step it is in and takes no other (:meth:`SimWorld.end_steps`); once the
+  MPC's is gone the bases come to rest on their references (:meth:`SimWorld.settle_references`).
 - **Real time** (``--realtime``): ticks on the wall clock and uses the latest commands; a
   tick whose commands are not all in by its deadline counts as a deadline miss (in the clock
   message and the status). Status also carries the tick latency (sensors published →
@@ -62,6 +63,8 @@ class SimService:
         self._steps: dict[int, m.Footsteps] = {}
         self._alive = dict.fromkeys(PRODUCERS, False)
         self._plan_seen = False
+        self._settle = False
+        """The MPC's token went: settle the bases on their references before the next step."""
         self._steps_lost: set[int] = set()
         """Robots whose agent's token went: end their steps before the next physics step."""
         self._faults: queue.SimpleQueue[m.Message] = queue.SimpleQueue()
@@ -120,6 +123,9 @@ class SimService:
         if name in self._alive:
             with self._cond:
                 self._alive[name] = alive
+                if name == "central_mpc" and not alive:
+                    self._com.clear()  # its last commands no longer apply
+                    self._settle = True
                 if name.startswith("robot_agent.") and not alive:
                     # Its last footsteps run seconds ahead: walked on, they would carry the
                     # feet away from a CoM the MPC holds still.
@@ -221,6 +227,9 @@ class SimService:
                     self._steps.pop(robot, None)
                     self.world.end_steps(robot)
                 self._steps_lost.clear()
+                if self._settle:
+                    self._settle = False
+                    self.world.settle_references()
                 com = dict(self._com)
                 arm = dict(self._arm)
                 steps = {i: list(s.steps) for i, s in self._steps.items()}

@@ -17,7 +17,8 @@ Conventions:
 - Commands persist: a robot missing from ``com_cmds`` keeps its last CoM reference (extrapolated
   by nothing: it stays), from ``arm_cmds`` its last joint targets, from ``footsteps`` its last
   footstep list; a new footstep list starts from where the feet are. ``end_steps(i)``: robot
-  i finishes the step it is in and takes no other (its agent is gone).
+  i finishes the step it is in and takes no other (its agent is gone);
+  ``settle_references()``: the bases come to rest on their references (the MPC is gone).
 - Everything is deterministic: the noise of robot i at tick k is drawn from
   ``numpy.random.default_rng([seed, i, k])``, independent of how often sensors() is called.
 
@@ -251,6 +252,23 @@ class SimWorld:
         """Each foot where it is now, on the ground, in the robot's own frame (slip removed)."""
         dx, dy = st.slip_offset.tolist()
         return {side: FootPose(f.x - dx, f.y - dy, 0.0, f.yaw, True) for side, f in st.feet.items()}
+
+    def settle_references(self) -> None:
+        """Each base's CoM reference moves to where its PD settles under the last command's
+        velocity and acceleration feed-forward (``com + a/ω² + 2ζ·v/ω``), and those become
+        zero: the same forces at the tick's end, the same braking, but a reference the base
+        comes to rest on (what a base does whose commander, the MPC, is gone).
+
+        Re-applying the last command instead held the base about 9 mm past the reported
+        reference (``Sensors.com_reference``), so a restarted MPC, which continues from that
+        reference, pulled both bases back by different amounts and RP_err left ε1.
+        """
+        sim = self.scenario.sim
+        w, zeta = sim.com_bandwidth, sim.com_damping_ratio
+        for st in self._robots.values():
+            st.com_ref = st.com_ref + st.com_acc / (w * w) + 2.0 * zeta * st.com_vel / w
+            st.com_vel = np.zeros(2)
+            st.com_acc = np.zeros(2)
 
     def end_steps(self, robot: int) -> None:
         """Robot ``robot``'s agent is gone: it finishes the step it is in (a foot in the air
