@@ -32,15 +32,23 @@ M = TypeVar("M", bound=m.Message)
 
 
 class Launched:
-    """``python -m services.launcher.up --quiet ARGS`` with its own router port and key root."""
+    """``python -m services.launcher.up --quiet ARGS`` with its own router port and key root.
 
-    def __init__(self, tmp: Path, args: list[str], prefix: str = "t") -> None:
+    ``sigint_ignored`` starts it the way a shell script's background job (``tandem up &``)
+    is started: with SIGINT ignored, which the launcher inherits.
+    """
+
+    def __init__(
+        self, tmp: Path, args: list[str], prefix: str = "t", *, sigint_ignored: bool = False
+    ) -> None:
         self.endpoint = f"tcp/127.0.0.1:{free_port()}"
         self.root = f"{prefix}{uuid.uuid4().hex[:6]}"
         self.log_path = tmp / "up.log"
         self.out = tmp / "runs"
+        shell = ["sh", "-c", 'trap "" INT; exec "$@"', "sh"] if sigint_ignored else []
         self.proc = subprocess.Popen(
             [
+                *shell,
                 sys.executable,
                 "-m",
                 "services.launcher.up",

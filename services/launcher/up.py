@@ -9,6 +9,9 @@ liveliness token is up; prints their logs with a coloured prefix and a progress 
 sends the goal (``--goal``, else the scenario's); stops everything cleanly on Ctrl-C (or
 when the goal is reached with ``--exit-on-goal``, or after ``--timeout`` wall seconds).
 
+No service outlives the launcher: if it is killed (even by SIGKILL), Linux sends each
+service SIGTERM, and each stops as on Ctrl-C.
+
 If a service dies, the launcher says which one with its last log lines, lets the others
 run their safe stop for a moment, stops them (the recorder finishes its file) and exits 1.
 At the end it prints the run's summary from the MCAP (:mod:`services.recorder.analysis`).
@@ -21,6 +24,8 @@ from __future__ import annotations
 
 import argparse
 import collections
+import ctypes
+import functools
 import math
 import os
 import re
@@ -50,6 +55,17 @@ COLOURS = {
     "launcher": "1",
 }
 WIDTH = max(len(name) for name in COLOURS)
+PR_SET_PDEATHSIG = 1  # prctl(2)
+_prctl = ctypes.CDLL(None, use_errno=True).prctl if sys.platform.startswith("linux") else None
+
+
+def _stop_with(launcher_pid: int) -> None:
+    """Run in each child between fork and exec: the kernel sends it SIGTERM when the
+    launcher dies (prctl PR_SET_PDEATHSIG), or now if it died before this ran."""
+    if _prctl is not None:
+        _prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+        if os.getppid() != launcher_pid:
+            os.kill(os.getpid(), signal.SIGTERM)
 
 
 @dataclass
@@ -143,6 +159,7 @@ class Deployment:
             text=True,
             bufsize=1,
             start_new_session=True,  # Ctrl-C reaches us, not them
+            preexec_fn=functools.partial(_stop_with, os.getpid()),
         )
         threading.Thread(target=self._pump, args=(child,), daemon=True).start()
 
@@ -339,6 +356,9 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
 def run(args: argparse.Namespace) -> int:
     deployment = Deployment(args, args.scenario)
     say = lambda text: deployment.console.line("launcher", text)  # noqa: E731
+    # Ctrl-C set explicitly: a script's background job (`tandem up &`) starts with SIGINT
+    # ignored, and Python keeps an ignored SIGINT ignored.
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     signal.signal(signal.SIGTERM, lambda *_: _raise_interrupt())  # like Ctrl-C
     status = 0
     try:

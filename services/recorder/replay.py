@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import re
+import signal
 import time
 from pathlib import Path
 
@@ -134,6 +135,7 @@ def run(args: argparse.Namespace) -> int:
         to_rerun(args.run, RerunTarget("serve", None, args.grpc_port, args.web_port))
         did = True
         get_logger("replay").info("serving; Ctrl-C to stop", web_port=args.web_port)
+        signal.signal(signal.SIGINT, signal.default_int_handler)  # even if started ignored
         try:
             while True:
                 time.sleep(1.0)
