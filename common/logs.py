@@ -41,8 +41,13 @@ class Logger:
         parts += [f"{k}={_quote(v)}" for k, v in fields.items()]
         with _LOCK:
             stream = self._stream or sys.stderr
-            stream.write(" ".join(parts) + "\n")
-            stream.flush()
+            try:
+                stream.write(" ".join(parts) + "\n")
+                stream.flush()
+            except (OSError, ValueError):
+                # Its reader is gone (the pipe of a killed launcher) or the stream closed: a
+                # log line nobody can read must not stop the service, nor its clean stop.
+                pass
 
     def debug(self, msg: str, **fields: object) -> None:
         self.log("debug", msg, **fields)
