@@ -240,6 +240,15 @@ def test_kill_9_of_an_agent_stops_the_others_safely_and_keeps_the_record(tmp_pat
     halted = next(s.header.stamp for s in partner if not s.walking)
     assert halted - died_at <= 0.5, f"robot 1 still walking {halted - died_at:.2f} s later"
     assert "partner" in next(s.reason for s in partner if not s.walking)
+    # Both robots, the one without its agent landing its step too (SimWorld.end_steps).
+    after = [t for t in report.truth if t.header.stamp > died_at]
+    outside = [
+        (t.header.tick, i + 1)
+        for t in after
+        for i, r in enumerate(t.robots)
+        if not r.zmp_in_support
+    ]
+    assert not outside, f"ZMP outside the support polygon (tick, robot): {outside}"
 
 
 def test_kill_9_of_the_mpc_stops_both_robots_on_the_same_tick_with_the_zmp_in_support(

@@ -199,7 +199,8 @@ def test_a_resume_continues_from_where_the_pair_was_held_not_from_the_odometry(
     drift = 0.008  # below mpc.jump_threshold: odometry drift, not a slip
     for tick in (7, 8):
         mpc.control(tick / 60, tick, holding(tick, drift), footsteps, alive)
-        np.testing.assert_array_equal([c.com for c in published[-1]], held)  # held still
+        # coming to rest (mpc.stop_rate) where it was, not following the 8 mm of drift
+        np.testing.assert_allclose([c.com for c in published[-1]], held, atol=5e-4)
     mpc.control(9 / 60, 9, _standing(8, drift), footsteps, alive)
     resumed = published[-1]
     assert not any(c.safe_stop for c in resumed)

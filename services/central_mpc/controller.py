@@ -36,6 +36,7 @@ from common.config import GaitConfig, ModelConfig, MpcConfig
 from common.pair import from_axis_frame, to_axis_frame, wrap_angle
 from services.central_mpc.axis_mpc import AxisMpc
 from services.central_mpc.qp import AxisSolution, MpcSolveError
+from services.central_mpc.stop import stop_step
 from services.central_mpc.zmp_reference import (
     ReferenceOffset,
     support_interval_at,
@@ -137,6 +138,8 @@ class CentralMpc:
         *,
         always_qp: bool = False,
     ) -> None:
+        if not mpc_cfg.stop_rate > 0.0:
+            raise ValueError(f"mpc.stop_rate must be > 0 (1/s), got {mpc_cfg.stop_rate}")
         self.model_cfg = model_cfg
         self.cfg = mpc_cfg
         self.gait = gait_cfg or GaitConfig()
@@ -351,33 +354,31 @@ class CentralMpc:
         *,
         safe_stop: bool = True,
     ) -> tuple[ComCommand, ComCommand]:
-        """Hold each CoM where it is (predicted, else the given one), zero vel/acc; a safe
-        stop unless ``safe_stop`` is False."""
-        pos = []
-        for i, given in enumerate((com1, com2)):
-            if self._state is not None:
-                pos.append(self._state[i].pos.copy())
-            elif given is not None:
-                pos.append(np.asarray(given, dtype=float)[:2])
-            else:
-                raise ValueError("hold() before any state: pass the measured CoMs")
-        if theta is None:
-            d = pos[1] - pos[0]
-            theta = math.atan2(d[1], d[0])
+        """Bring each CoM to rest: the MPC's state one tick along a critically damped stop
+        (:mod:`~services.central_mpc.stop`, rate ``mpc.stop_rate``), so a hold called every
+        tick decelerates smoothly and then stays put. Without a state yet, hold the given
+        CoMs (x, y, m, world) still. A safe stop unless ``safe_stop`` is False."""
         if self._state is not None:
             for s in self._state:
-                s.vel = np.zeros(2)
-                s.acc = np.zeros(2)
+                s.pos, s.vel, s.acc = stop_step(s.pos, s.vel, s.acc, self.cfg.stop_rate, self.T)
+            held = [(s.pos.copy(), s.vel.copy(), s.acc.copy()) for s in self._state]
+        elif com1 is not None and com2 is not None:
+            z = np.zeros(2)
+            held = [(np.asarray(c, dtype=float)[:2], z, z.copy()) for c in (com1, com2)]
+        else:
+            raise ValueError("hold() before any state: pass the measured CoMs")
+        if theta is None:
+            d = held[1][0] - held[0][0]
+            theta = math.atan2(d[1], d[0])
         yaws = _yaws(theta)
-        z = np.zeros(2)
         return tuple(  # type: ignore[return-value]
             ComCommand(
                 robot=i + 1,
-                com=pos[i],
-                com_vel=z.copy(),
-                com_acc=z.copy(),
+                com=pos,
+                com_vel=vel,
+                com_acc=acc,
                 yaw=yaws[i],
                 safe_stop=safe_stop,
             )
-            for i in range(2)
+            for i, (pos, vel, acc) in enumerate(held)
         )

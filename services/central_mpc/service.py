@@ -258,7 +258,8 @@ class MpcService:
     def _hold(
         self, stamp: float, tick: int, states: dict[int, m.RobotState], *, user: bool
     ) -> bool:
-        """Safe stop: hold both CoMs still where the MPC's state has them; False if nothing
+        """Safe stop: bring both CoMs to rest from where the MPC's state has them, along its
+        critically damped stop (:meth:`CentralMpc.hold`, one tick per call); False if nothing
         is known yet.
 
         The MPC keeps its state through a hold, so control resumes from where the robots
@@ -266,12 +267,14 @@ class MpcService:
         each robot's odometry drifts its own way (2.5 cm after 60 s of walking): a stop and
         resume mid-walk stepped the commanded CoMs 6 cm closer together. A user stop (both
         states are in) feeds the readings to the state's drift estimate, as a stand does. A
-        fault hold (a reading may be missing or stale) latches the state, or the first
-        reading before there is one. Re-reading the (drifting) odometry every tick would
-        make the robots chase their own estimate.
+        fault hold (a reading may be missing or stale) runs on the state alone, or latches
+        the first reading before there is one. Re-reading the (drifting) odometry every tick
+        would make the robots chase their own estimate.
         """
         if user:
             self._held = self.mpc.stand(states[1].com, states[2].com, stamp, safe_stop=True)
+        elif self.mpc.has_state:
+            self._held = self.mpc.hold()
         elif self._held is None:
             com = {i: states[i].com[:2] if i in states else None for i in (1, 2)}
             try:
