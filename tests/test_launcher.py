@@ -19,12 +19,7 @@ def test_ctrl_c_stops_every_service_cleanly_even_when_started_as_a_background_jo
     ignored (Python does, unless told): Ctrl-C, or the tests' SIGINT, did nothing at all."""
     run = Launched(tmp_path, ["--no-goal"], prefix="ctrlc", sigint_ignored=True)
     try:
-        wait_for(
-            lambda: "simulator is up" in run.log() or run.proc.poll() is not None,
-            timeout=180,
-            what="every service up",
-        )
-        assert run.proc.poll() is None, run.log()[-3000:]
+        _wait_up(run)
         run.proc.send_signal(signal.SIGINT)
         status = run.wait(90)
     finally:
@@ -43,18 +38,14 @@ def test_no_service_outlives_a_killed_launcher_and_the_record_is_whole(tmp_path:
     Ctrl-C. They used to run on, ticking, with nothing left to stop them."""
     run = Launched(tmp_path, ["--no-goal"], prefix="orphan")
     try:
-        wait_for(
-            lambda: "simulator is up" in run.log() or run.proc.poll() is not None,
-            timeout=180,
-            what="every service up",
-        )
+        _wait_up(run)
         pids = [int(p) for p in re.findall(r" is up \(pid (\d+)\)", run.log())]
         assert len(pids) == 6, run.log()[-3000:]
         run.proc.kill()
         run.proc.wait(10)
         wait_for(
             lambda: (
-                not any(Path(f"/proc/{pid}").exists() and _running(pid) for pid in pids)
+                not any(_running(pid) for pid in pids)
                 and not port_open(int(run.endpoint.rsplit(":", 1)[1]))
             ),
             timeout=60,
@@ -67,6 +58,16 @@ def test_no_service_outlives_a_killed_launcher_and_the_record_is_whole(tmp_path:
     report = analyse(mcap)
     assert not report.truncated, "the recorder did not finish its file"
     assert report.ticks > 0, "nothing recorded"
+
+
+def _wait_up(run: Launched) -> None:
+    """Until the launcher has started every service (it logs the simulator last)."""
+    wait_for(
+        lambda: "simulator is up" in run.log() or run.proc.poll() is not None,
+        timeout=180,
+        what="every service up",
+    )
+    assert run.proc.poll() is None, run.log()[-3000:]
 
 
 def _running(pid: int) -> bool:

@@ -333,7 +333,8 @@ class CentralMpc:
     def stand(
         self, com1: npt.ArrayLike, com2: npt.ArrayLike, t: float, *, safe_stop: bool = False
     ) -> tuple[ComCommand, ComCommand]:
-        """No footsteps to walk: hold both CoMs still where the MPC's state has them.
+        """No footsteps to walk: hold both CoMs from where the MPC's state has them
+        (:meth:`hold`: moving, they come to rest first).
 
         The measured CoMs (x, y, m, world) at sim time ``t`` (s) go through the state update
         of :meth:`step`: the first becomes the state, later ones feed the drift estimate (or

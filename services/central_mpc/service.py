@@ -285,8 +285,9 @@ class MpcService:
         return True
 
     def _stand(self, stamp: float, tick: int, states: dict[int, m.RobotState]) -> None:
-        """No footsteps to walk (no plan yet, or the plan is done): stand still where the
-        MPC's state says, keeping that state for the next walk (:meth:`CentralMpc.stand`)."""
+        """No footsteps to walk (no plan yet, or the plan is done): come to rest and stand
+        where the MPC's state says, keeping that state for the next walk
+        (:meth:`CentralMpc.stand`)."""
         self._held = None
         self._publish(stamp, tick, self.mpc.stand(states[1].com, states[2].com, stamp))
 
