@@ -23,18 +23,13 @@ Exit status: 0 goal reached (or stopped by the user), 1 a service died or failed
 from __future__ import annotations
 
 import argparse
-import collections
-import ctypes
 import functools
 import math
 import os
 import re
 import signal
-import subprocess
 import sys
-import threading
 import time
-from dataclasses import dataclass, field
 from pathlib import Path
 
 from common import config as cfg
@@ -42,54 +37,8 @@ from common import messages as m
 from common.bus import Bus, BusConfig
 from common.net import port_open
 from common.pair import wrap_angle
+from services.launcher.children import Child, ChildDied, Console
 from services.recorder.analysis import analyse
-
-COLOURS = {
-    "router": "37",
-    "recorder": "35",
-    "planner": "36",
-    "central_mpc": "33",
-    "robot_agent.1": "34",
-    "robot_agent.2": "32",
-    "simulator": "31",
-    "launcher": "1",
-}
-WIDTH = max(len(name) for name in COLOURS)
-PR_SET_PDEATHSIG = 1  # prctl(2)
-_prctl = ctypes.CDLL(None, use_errno=True).prctl if sys.platform.startswith("linux") else None
-
-
-def _stop_with(launcher_pid: int) -> None:
-    """Run in each child between fork and exec: the kernel sends it SIGTERM when the
-    launcher dies (prctl PR_SET_PDEATHSIG), or now if it died before this ran."""
-    if _prctl is not None:
-        _prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
-        if os.getppid() != launcher_pid:
-            os.kill(os.getpid(), signal.SIGTERM)
-
-
-@dataclass
-class Child:
-    name: str
-    argv: list[str]
-    popen: subprocess.Popen | None = None
-    tail: collections.deque[str] = field(default_factory=lambda: collections.deque(maxlen=30))
-    stopping: bool = False
-
-
-class Console:
-    """Prefixed, coloured lines from every process (colour only on a terminal)."""
-
-    def __init__(self) -> None:
-        self.colour = sys.stdout.isatty() and os.environ.get("NO_COLOR") is None
-        self._lock = threading.Lock()
-
-    def line(self, name: str, text: str) -> None:
-        prefix = f"[{name.ljust(WIDTH)}]"
-        if self.colour:
-            prefix = f"\033[{COLOURS.get(name, '0')}m{prefix}\033[0m"
-        with self._lock:
-            print(f"{prefix} {text}", flush=True)
 
 
 class Deployment:
@@ -151,29 +100,15 @@ class Deployment:
     # -- processes ---------------------------------------------------------------------------
 
     def start(self, child: Child) -> None:
-        child.popen = subprocess.Popen(
-            child.argv,
-            env=self.env,
-            stdout=subprocess.PIPE,
-            stderr=subprocess.STDOUT,
-            text=True,
-            bufsize=1,
-            start_new_session=True,  # Ctrl-C reaches us, not them
-            preexec_fn=functools.partial(_stop_with, os.getpid()),
-        )
-        threading.Thread(target=self._pump, args=(child,), daemon=True).start()
+        child.start(self.env, self._on_line)
 
-    def _pump(self, child: Child) -> None:
-        assert child.popen is not None and child.popen.stdout is not None
-        for raw in child.popen.stdout:
-            text = raw.rstrip("\n")
-            child.tail.append(text)
-            if self.mcap is None and child.name == "recorder":
-                found = re.search(r"msg=recording file=(\S+)", text)
-                if found:
-                    self.mcap = Path(found.group(1))
-            if not self.args.quiet or "level=warning" in text or "level=error" in text:
-                self.console.line(child.name, text)
+    def _on_line(self, child: Child, text: str) -> None:
+        if self.mcap is None and child.name == "recorder":
+            found = re.search(r"msg=recording file=(\S+)", text)
+            if found:
+                self.mcap = Path(found.group(1))
+        if not self.args.quiet or "level=warning" in text or "level=error" in text:
+            self.console.line(child.name, text)
 
     def _wait_port(self, timeout: float) -> None:
         host, port = self.endpoint.split("/", 1)[1].rsplit(":", 1)
@@ -187,7 +122,7 @@ class Deployment:
 
     def _check_children(self) -> None:
         for child in self.children:
-            if child.popen is not None and child.popen.poll() is not None and not child.stopping:
+            if child.died():
                 self.dead = child
                 raise ChildDied(child)
 
@@ -200,28 +135,12 @@ class Deployment:
         """
         simulator, router, recorder = self.children[-1], self.children[0], self.children[1]
         stages = [[simulator], self.children[2:-1], [recorder], [router]]
+        say = functools.partial(self.console.line, "launcher")
         for stage in stages:
             for child in stage:
-                self._signal(child, signal.SIGINT)
+                child.signal(signal.SIGINT)
             for child in stage:
-                self._wait(child, 30.0)
-
-    def _signal(self, child: Child, sig: int) -> None:
-        child.stopping = True
-        if child.popen is not None and child.popen.poll() is None:
-            child.popen.send_signal(sig)
-
-    def _wait(self, child: Child, timeout: float) -> None:
-        if child.popen is None:
-            return
-        try:
-            child.popen.wait(timeout)
-        except subprocess.TimeoutExpired:
-            self.console.line(
-                "launcher", f"{child.name} did not stop in {timeout:.0f} s: killing it"
-            )
-            child.popen.kill()
-            child.popen.wait()
+                child.wait(30.0, say)
 
     # -- the run -----------------------------------------------------------------------------
 
@@ -313,13 +232,6 @@ class Deployment:
             "launcher",
             f"sim {truth.header.stamp:7.2f} s  tick {truth.header.tick}{dist}  FSM {fsm}",
         )
-
-
-class ChildDied(RuntimeError):
-    def __init__(self, child: Child) -> None:
-        assert child.popen is not None
-        super().__init__(f"{child.name} exited with status {child.popen.returncode}")
-        self.child = child
 
 
 def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.ArgumentParser:
