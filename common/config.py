@@ -8,6 +8,10 @@ Units are SI (m, s, kg, N, rad) unless a field says otherwise. The defaults are 
 Nao values (Hawley & Suleiman 2019, section 8.1) where the paper gives one.
 
 Sections that may change while a service runs are listed in :data:`RUNTIME_PARAMS`.
+
+Why one file of over 400 lines: it is a flat schema, one documented section per service,
+and a reader looks a parameter up here by its section; split, the sections would only
+import each other back into :class:`Scenario`.
 """
 
 from __future__ import annotations

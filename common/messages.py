@@ -1,6 +1,6 @@
 """Every message on the bus, as a typed struct (msgspec).
 
-Rules (DESIGN.md, "Messages"):
+Rules (docs/architecture.md, "Messages and keys"):
 
 - JSON on the wire, so a person can type a command with ``zenoh put``.
 - Strict validation on decode: wrong types, missing fields, unknown fields, NaN/inf and
@@ -12,6 +12,9 @@ Rules (DESIGN.md, "Messages"):
 
 Frames: world frame is x forward along the map, y left, z up, origin at the map corner.
 Units are SI unless a field says otherwise. Per-robot arrays are indexed by robot - 1.
+
+Why one file of over 400 lines: it is the bus's schema, one flat struct per key with its
+units, and :func:`json_schema` and :func:`decode` need the whole set in one place.
 """
 
 from __future__ import annotations
