@@ -32,6 +32,7 @@ COPY pyproject.toml README.md ./
 COPY common common
 COPY services services
 COPY benchmarks benchmarks
+COPY reproduction reproduction
 COPY scenarios scenarios
 # tandem itself (the `tandem` command, its version in the run metadata): no index needed.
 RUN pip install --no-deps --no-build-isolation --no-index --no-cache-dir /app \

@@ -31,9 +31,9 @@ import proxsuite
 import scipy.sparse as sp
 
 from common.config import ModelConfig, MpcConfig
+from reproduction.simulation import WalkSpec, pace_footsteps
 from services.central_mpc.axis_mpc import AxisMpc
 from services.central_mpc.qp import AxisQp, QpData
-from services.central_mpc.simulation import WalkSpec, pace_footsteps
 from services.central_mpc.zmp_reference import zmp_reference, zmp_reference_at
 
 

@@ -19,7 +19,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "mpc": ("services.central_mpc.service", "the central ZMP-preview MPC"),
     "agent": ("services.robot_agent.service", "one robot agent (--robot 1|2)"),
     "sim": ("services.simulator.service", "the MuJoCo simulator"),
-    "reproduce": ("services.central_mpc.reproduce", "reproduce a figure of the paper"),
+    "reproduce": ("reproduction.figures", "reproduce a figure of the paper"),
     "bench": ("benchmarks.run", "run a benchmark"),
 }
 

@@ -1,11 +1,11 @@
-"""Section 8.1 / Fig. 5 reproductions on the linear model (services.central_mpc.reproduce)."""
+"""Section 8.1 / Fig. 5 reproductions on the linear model (reproduction.figures)."""
 
 import json
 
 import numpy as np
 import pytest
 
-from services.central_mpc.reproduce import main, run
+from reproduction.figures import main, run
 
 
 def test_fig9_symmetric_steps_track_zmp_and_keep_torso_distance():

@@ -1,7 +1,7 @@
 """The Rerun scene of a run: what each message becomes, read back from the saved ``.rrd``.
 
 Two seconds of the default scenario from the in-process composition (real MuJoCo, agents,
-MPC) go through :class:`common.rerun_mapping.RerunMapper` into a file, which Rerun's own
+MPC) go through :class:`services.recorder.rerun_mapping.RerunMapper` into a file, which Rerun's own
 chunk reader reads back.
 """
 
@@ -18,8 +18,8 @@ import pytest
 from common import config as cfg
 from common import messages as m
 from common.keys import Keys
-from common.rerun_mapping import RerunMapper
 from services.launcher.composition import Composition, TickRecord
+from services.recorder.rerun_mapping import RerunMapper
 from services.recorder.rerun_sink import RerunTarget, open_stream
 from tests.rrd import Entity, read_rrd
 

@@ -1,7 +1,7 @@
 """Replay a recorded run: to Rerun (``--rrd``, ``--spawn``, ``--serve``) or back onto the bus.
 
 ``tandem replay RUN.mcap --rrd OUT.rrd`` converts with the same mapping the live recorder
-uses (:mod:`common.rerun_mapping`). ``--to-bus [--rate R] [--loop] [--topics REGEX]``
+uses (:mod:`services.recorder.rerun_mapping`). ``--to-bus [--rate R] [--loop] [--topics REGEX]``
 republishes every message on its key at the recorded pace (``log_time``), like
 ``ros2 bag play``, so any service can be re-run against recorded inputs. Files whose
 recorder was killed (no summary) replay up to their last complete chunk.

@@ -16,7 +16,7 @@ from common import config as cfg
 from common import messages as m
 from common.keys import Keys
 from common.logs import Logger
-from common.rerun_mapping import RerunMapper, blueprint
+from services.recorder.rerun_mapping import RerunMapper, blueprint
 
 DEFAULT_GRPC_PORT = 9876
 DEFAULT_WEB_PORT = 9090

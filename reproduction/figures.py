@@ -18,8 +18,8 @@ import msgspec
 import numpy as np
 
 from common.config import ModelConfig, MpcConfig
-from services.central_mpc.simulation import SimResult, WalkSpec, simulate
-from services.central_mpc.stability import sweep_k_eq
+from reproduction.simulation import SimResult, WalkSpec, simulate
+from reproduction.stability import sweep_k_eq
 
 FIGURES = ("fig5", "fig9", "fig10", "fig11", "fig13", "fig14")
 DURATION_S = 6.0
