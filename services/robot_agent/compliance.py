@@ -16,9 +16,9 @@ Along the carrying axis (torso x), the hands' target is offset from the referenc
   them the value is taken as 0.
 
 The offset is clipped to ±``hand_range``, low-passed (``time_constant``) and turned into
-joint targets by a damped least-squares IK on each 4-joint arm that puts the grip point at
-reference + offset with the hand link kept at its reference pitch: the hands move in a plane
-parallel to the floor, as in the paper. The steady-state compliance is therefore
+joint targets by the arm IK (:mod:`services.robot_agent.arm_ik`), which puts each grip point
+at reference + offset with the hand link kept at its reference pitch: the hands move in a
+plane parallel to the floor, as in the paper. The steady-state compliance is therefore
 c = K_ff + Kp2·Kp1·ℓ²/(2 K_sp) (m/N, K_sp the shoulder-pitch servo gain, each arm
 carrying half of F_x): see
 :meth:`ArmCompliance.static_compliance`.
@@ -30,85 +30,13 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
-import numpy.typing as npt
 import pinocchio as pin
 
+from common.arrays import Array
 from common.config import ArmConfig
+from common.filters import low_pass, low_pass_gain
+from services.robot_agent.arm_ik import ArmIk
 from services.robot_agent.kinematics import ArmModel
-
-Vector = npt.NDArray[np.float64]
-
-_TASK_ROWS = (0, 1, 2, 4)
-"""Rows of a 6×nq hand Jacobian the IK controls: linear xyz and the pitch (about y)."""
-
-
-def solve_arm_ik(
-    arm: ArmModel,
-    q_init: Vector,
-    targets: tuple[pin.SE3, pin.SE3],
-    iterations: int,
-    damping: float = 1e-6,
-    tolerance: float = 1e-7,
-) -> Vector:
-    """Joint positions (rad) putting each hand at its target position and pitch.
-
-    Damped least squares (Gauss-Newton), both arms at once (their joints are disjoint);
-    targets are hand poses in the torso frame; stops early once every task error is below
-    ``tolerance`` (m, rad). Roll/yaw of the hand are left free: a 4-joint
-    arm cannot hold a full 6-D pose, the position and the pitch are what keep the grip
-    points in a horizontal plane.
-    """
-    return solve_arm_ik_converged(arm, q_init, targets, iterations, damping, tolerance)[0]
-
-
-def _ik_index(arm: ArmModel) -> tuple[tuple[Vector, Vector], ...]:
-    """Per arm, the (task rows, arm columns) ``np.ix_`` of its hand Jacobian (cached)."""
-    idx = getattr(arm, "_ik_index_cache", None)
-    if idx is None:
-        idx = tuple(np.ix_(_TASK_ROWS, cols) for cols in arm.arm_joints)
-        arm._ik_index_cache = idx  # type: ignore[attr-defined]
-    return idx
-
-
-def solve_arm_ik_converged(
-    arm: ArmModel,
-    q_init: Vector,
-    targets: tuple[pin.SE3, pin.SE3],
-    iterations: int,
-    damping: float = 1e-6,
-    tolerance: float = 1e-7,
-) -> tuple[Vector, bool]:
-    """:func:`solve_arm_ik` and whether it converged (every task error < ``tolerance``).
-
-    One kinematics pass per iteration: the Jacobians reuse the forward kinematics of the
-    error check (:meth:`ArmModel.jacobians_at_last_poses`), the index sets are cached,
-    and both arms' 4×4 damped systems are solved in one batched call.
-    """
-    q = np.array(q_init, dtype=float)
-    index = _ik_index(arm)
-    cols = arm.arm_joints
-    t_pos = [t.translation for t in targets]
-    t_rot = [t.rotation for t in targets]
-    reg = damping * np.eye(4)
-    err = np.empty((2, 4))
-    Js = np.empty((2, 4, 4))
-    for _ in range(iterations):
-        poses = arm.poses_at(q)
-        for side, pose in enumerate(poses):
-            err[side, :3] = t_pos[side] - pose.translation
-            err[side, 3] = pin.log3(t_rot[side] @ pose.rotation.T)[1]
-        if float(np.abs(err).max()) < tolerance:
-            return q, True  # warm-started: usually converged after one or two iterations
-        jacs = arm.jacobians_at_last_poses()
-        for side in range(2):
-            Js[side] = jacs[side][index[side]]
-        JsT = Js.transpose(0, 2, 1)
-        lam = np.linalg.solve(Js @ JsT + reg, err[:, :, None])
-        dq = JsT @ lam
-        for side in range(2):
-            q[list(cols[side])] += dq[side, :, 0]
-        np.clip(q, arm.lower, arm.upper, out=q)
-    return q, False
 
 
 @dataclass
@@ -117,11 +45,11 @@ class ArmCompliance:
 
     arm: ArmModel
     cfg: ArmConfig
-    kp: Vector
+    kp: Array
     """Servo gain K of eq. 28 per joint (q order), N·m/rad (common.robot_model.servo_gains)."""
     dt: float
     """Control period T, s."""
-    q_ref: Vector
+    q_ref: Array
     """Reference arm posture (the carrying posture), rad."""
     offset: float = 0.0
     """Current hand offset along the torso x axis, m (positive: hands forward)."""
@@ -129,26 +57,29 @@ class ArmCompliance:
     """Holding: targets frozen where they are (partner silent)."""
     hand_refs: tuple[pin.SE3, pin.SE3] = field(init=False)
     """Reference hand poses T_r^{h,ref} (left, right), torso frame."""
-    q_target: Vector = field(init=False)
+    q_target: Array = field(init=False)
+    ik: ArmIk = field(init=False)
+    """The damped least-squares IK that turns hand targets into joint targets."""
     _sp: tuple[int, int] = field(init=False)
-    _ik_done: tuple[float, tuple[pin.SE3, pin.SE3], Vector] | None = field(init=False, default=None)
+    _ik_done: tuple[float, tuple[pin.SE3, pin.SE3], Array] | None = field(init=False, default=None)
     """(offset, hand_refs, q_target) of the last IK that converged: the same target from
     the same q_target needs no IK (the solve would return q_target unchanged)."""
 
     def __post_init__(self) -> None:
         self.hand_refs = tuple(p.copy() for p in self.arm.hand_poses(self.q_ref))  # type: ignore[assignment]
         self.q_target = np.array(self.q_ref, dtype=float)
+        self.ik = ArmIk(self.arm)
         names = self.arm.joint_names
         self._sp = (names.index("l_shoulder_pitch"), names.index("r_shoulder_pitch"))
 
     # -- the two signals of Fig. 15 ------------------------------------------------------
 
-    def shoulder_lever(self, q: Vector) -> float:
+    def shoulder_lever(self, q: Array) -> float:
         """ℓ: grip-point motion along x per unit *decrease* of shoulder pitch, m/rad (mean)."""
         jl, jr = self.arm.hand_jacobians(q)
         return float(-0.5 * (jl[0, self._sp[0]] + jr[0, self._sp[1]]))
 
-    def shoulder_error_without_fx(self, q: Vector, hand_forces: Vector) -> float:
+    def shoulder_error_without_fx(self, q: Array, hand_forces: Array) -> float:
         """q_e⁰: shoulder-pitch error the model predicts with F_x = 0, rad (eqs. 26-28).
 
         τ_m = g(q) − Jᵀ F_ext (static arm), with the estimated hand forces minus their x part.
@@ -160,7 +91,7 @@ class ArmCompliance:
         i, j = self._sp
         return (float(tau[i] / self.kp[i]) + float(tau[j] / self.kp[j])) / 2.0
 
-    def static_compliance(self, q: Vector | None = None) -> float:
+    def static_compliance(self, q: Array | None = None) -> float:
         """Steady-state hand yield per N of total F_x, m/N (inside the range, outside deadbands).
 
         Each shoulder sees the half of F_x its hand carries, hence the factor 2.
@@ -173,7 +104,7 @@ class ArmCompliance:
     # -- tick ----------------------------------------------------------------------------
 
     def target_offset(
-        self, q: Vector, position_errors: Vector, hand_forces: Vector, force_x: float
+        self, q: Array, position_errors: Array, hand_forces: Array, force_x: float
     ) -> float:
         """Δx^h of Fig. 15 (m) before the clip and the lag."""
         i, j = self._sp
@@ -184,9 +115,7 @@ class ArmCompliance:
         feedback = self.cfg.Kp2 * self.shoulder_lever(q) * self.cfg.Kp1 * e
         return feedback + self.cfg.K_ff * fx
 
-    def update(
-        self, q: Vector, position_errors: Vector, hand_forces: Vector, force_x: float
-    ) -> Vector:
+    def update(self, q: Array, position_errors: Array, hand_forces: Array, force_x: float) -> Array:
         """Arm joint targets (rad, q order) for this tick.
 
         ``q``: measured joints, rad; ``position_errors``: q_d − q per joint, rad;
@@ -201,8 +130,7 @@ class ArmCompliance:
             target = self.target_offset(q, position_errors, hand_forces, force_x)
         r = self.cfg.hand_range
         target = min(max(float(target), -r), r)
-        a = self.dt / (self.cfg.time_constant + self.dt)
-        self.offset += a * (target - self.offset)
+        self.offset = low_pass(self.offset, target, low_pass_gain(self.dt, self.cfg.time_constant))
         done = self._ik_done
         if (
             done is not None
@@ -211,8 +139,7 @@ class ArmCompliance:
             and done[2] is self.q_target
         ):
             return self.q_target  # same target, already converged: the IK is a no-op
-        self.q_target, converged = solve_arm_ik_converged(
-            self.arm,
+        self.q_target, converged = self.ik.solve(
             self.q_target,
             self.hand_targets(),
             self.cfg.ik_iterations,
@@ -241,6 +168,6 @@ def _deadband(value: float, threshold: float) -> float:
     return 0.0 if abs(value) < threshold else value
 
 
-def q_reference(arm: ArmModel, posture: Mapping[str, float]) -> Vector:
+def q_reference(arm: ArmModel, posture: Mapping[str, float]) -> Array:
     """Reference posture vector from a joint dict (e.g. common.robot_model.NOMINAL_Q), rad."""
     return arm.q_from_dict(posture)
