@@ -16,3 +16,6 @@ IntArray = npt.NDArray[np.int64]
 
 IndexArray = npt.NDArray[np.intp]
 """An array of native indices (fancy indexing into MuJoCo's arrays)."""
+
+Int8Array = npt.NDArray[np.int8]
+"""An int8 array (small codes, e.g. the active-set modes −1/0/+1)."""

@@ -30,9 +30,9 @@ from typing import Literal
 import numpy as np
 import numpy.typing as npt
 
+from common.arrays import Array
 from common.config import ModelConfig, Scenario
 
-Array = npt.NDArray[np.float64]
 Axis = Literal["sagittal", "lateral"]
 
 DELTA_ROW: Array = np.array([-1.0, 0.0, 0.0, 1.0, 0.0, 0.0])

@@ -15,15 +15,13 @@ import math
 import numpy as np
 import numpy.typing as npt
 
+from common.arrays import Array
+from common.geometry import wrap_angle
+
 ROBOTS = (1, 2)
 
 
-def wrap_angle(angle: float) -> float:
-    """Angle in [-π, π), rad."""
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi
-
-
-def axis_direction(theta: float) -> npt.NDArray[np.float64]:
+def axis_direction(theta: float) -> Array:
     """Unit vector of the carrying axis in the world frame."""
     return np.array([math.cos(theta), math.sin(theta)])
 
@@ -49,14 +47,14 @@ def center_pose(
     return (x, y, theta)
 
 
-def to_axis_frame(point: npt.ArrayLike, theta: float) -> npt.NDArray[np.float64]:
+def to_axis_frame(point: npt.ArrayLike, theta: float) -> Array:
     """World xy → (along the carrying axis, lateral) components, same origin."""
     p = np.asarray(point, dtype=float)
     c, s = math.cos(theta), math.sin(theta)
     return np.array([c * p[..., 0] + s * p[..., 1], -s * p[..., 0] + c * p[..., 1]]).T
 
 
-def from_axis_frame(point: npt.ArrayLike, theta: float) -> npt.NDArray[np.float64]:
+def from_axis_frame(point: npt.ArrayLike, theta: float) -> Array:
     """(along, lateral) components → world xy, same origin."""
     p = np.asarray(point, dtype=float)
     c, s = math.cos(theta), math.sin(theta)

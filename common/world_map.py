@@ -25,11 +25,8 @@ from typing import NamedTuple
 import numpy as np
 import numpy.typing as npt
 
+from common.arrays import Array, BoolArray, IntArray
 from common.config import Box, Cylinder, Scenario, WorldConfig
-
-BoolGrid = npt.NDArray[np.bool_]
-FloatArray = npt.NDArray[np.float64]
-IntArray = npt.NDArray[np.int64]
 
 
 class Rect(NamedTuple):
@@ -82,7 +79,7 @@ def place_rects(rects: Iterable[Rect], pose: tuple[float, float, float]) -> list
     ]
 
 
-def rect_corners(rect: Rect) -> FloatArray:
+def rect_corners(rect: Rect) -> Array:
     """The 4 corners (4, 2) of a world-frame rectangle, counter-clockwise, m."""
     c, s = math.cos(rect.yaw), math.sin(rect.yaw)
     hl, hw = 0.5 * rect.length, 0.5 * rect.width
@@ -160,7 +157,7 @@ def swept_cell_offsets(rects: Iterable[Rect], poses: npt.ArrayLike, resolution: 
     return unique_cells(np.concatenate(parts))
 
 
-def _obstacle_distance(obs: Box | Cylinder, px: FloatArray, py: FloatArray) -> FloatArray:
+def _obstacle_distance(obs: Box | Cylinder, px: Array, py: Array) -> Array:
     """Euclidean distance from points to the obstacle's 2-D shape (0 inside), m."""
     if isinstance(obs, Cylinder):
         return np.maximum(np.hypot(px - obs.x, py - obs.y) - obs.radius, 0.0)
@@ -198,7 +195,7 @@ class WorldMap:
         occ = border <= reach
         for obs in world.obstacles:
             occ |= _obstacle_distance(obs, px, py) <= reach
-        self.occupancy: BoolGrid = occ
+        self.occupancy: BoolArray = occ
 
     @classmethod
     def from_scenario(cls, scenario: Scenario, margin: float | None = None) -> WorldMap:
@@ -216,7 +213,7 @@ class WorldMap:
         """Point inside the map rectangle [0, size_x] × [0, size_y], m."""
         return 0.0 <= x <= self.size_x and 0.0 <= y <= self.size_y
 
-    def occupied_cells(self, cells: IntArray) -> npt.NDArray[np.bool_]:
+    def occupied_cells(self, cells: IntArray) -> BoolArray:
         """Occupancy of (N, 2) integer cells (ix, iy); cells outside the grid are occupied."""
         ix, iy = cells[:, 0], cells[:, 1]
         inside = (ix >= 0) & (ix < self.nx) & (iy >= 0) & (iy < self.ny)
@@ -240,9 +237,7 @@ class WorldMap:
         """A foot sole (length × width, m) at (x, y, yaw) touches an occupied cell."""
         return self.rect_collides(Rect(x, y, length, width, yaw))
 
-    def rects_collide(
-        self, poses: npt.ArrayLike, length: float, width: float
-    ) -> npt.NDArray[np.bool_]:
+    def rects_collide(self, poses: npt.ArrayLike, length: float, width: float) -> BoolArray:
         """Vectorised :meth:`foot_collides` over poses (N, 3) of equal rectangles → (N,) bool."""
         p = np.atleast_2d(np.asarray(poses, dtype=float))
         res = self.resolution

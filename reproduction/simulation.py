@@ -13,8 +13,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-import numpy.typing as npt
 
+from common.arrays import Array
 from common.config import GaitConfig, ModelConfig, MpcConfig
 from common.messages import Footstep
 from services.central_mpc.axis_mpc import AxisMpc
@@ -23,8 +23,6 @@ from services.central_mpc.zmp_reference import (
     zmp_reference,
     zmp_reference_at,
 )
-
-Array = npt.NDArray[np.float64]
 
 
 @dataclass(frozen=True)

@@ -12,14 +12,12 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-import numpy.typing as npt
 
+from common.arrays import Array
 from common.config import ModelConfig, MpcConfig
 from common.model import axis_model
 from services.central_mpc.preview import preview_gains
 from services.central_mpc.qp import horizon_steps
-
-Array = npt.NDArray[np.float64]
 
 
 def closed_loop_poles(model_cfg: ModelConfig, mpc_cfg: MpcConfig, m0: float) -> Array:

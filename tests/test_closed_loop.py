@@ -23,6 +23,7 @@ import numpy as np
 import pytest
 
 from common.config import SCENARIO_DIR, Scenario, load_scenario
+from common.geometry import wrap_angle
 from common.messages import PayloadCmd, SlipCmd
 from services.launcher.composition import Composition, TickRecord
 from services.robot_agent.kinematics import se2, se2_inv, se2_params
@@ -31,7 +32,7 @@ from services.robot_agent.kinematics import se2, se2_inv, se2_params
 def _goal_error(scenario: Scenario, table: list[float]) -> tuple[float, float]:
     g = scenario.world.goal
     assert g is not None
-    dyaw = abs((table[2] - g.yaw + math.pi) % (2.0 * math.pi) - math.pi)
+    dyaw = abs(wrap_angle(table[2] - g.yaw))
     return math.hypot(table[0] - g.x, table[1] - g.y), dyaw
 
 

@@ -28,7 +28,7 @@ import pytest
 from common import config as cfg
 from common import messages as m
 from common.bus import Bus, BusConfig
-from common.pair import wrap_angle
+from common.geometry import wrap_angle
 from services.recorder.reading import read_run
 from tests.conftest import ROOT, ZENOH_CLI, free_port
 

@@ -8,7 +8,8 @@ import msgspec
 import pytest
 
 from common.config import SCENARIO_DIR, Cylinder, WorldConfig, load_scenario
-from common.pair import robot_pose, wrap_angle
+from common.geometry import wrap_angle
+from common.pair import robot_pose
 from common.world_map import Rect
 from services.planner.errors import FootstepCollision
 from services.planner.exact import rect_clearance

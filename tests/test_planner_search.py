@@ -10,7 +10,7 @@ import msgspec
 import pytest
 
 from common.config import SCENARIO_DIR, Box, Cylinder, Pose2D, Scenario, WorldConfig, load_scenario
-from common.pair import wrap_angle
+from common.geometry import wrap_angle
 from common.world_map import system_footprint
 from services.planner.errors import (
     GoalInCollision,

@@ -21,20 +21,22 @@ horizon). The result is *certified*: it is returned only if the KKT residual is 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TypeVar
 
 import numpy as np
-import numpy.typing as npt
 
+from common.arrays import Array, IndexArray, Int8Array
 from common.model import DELTA_ROW, AxisModel
 from services.central_mpc.preview import PreviewGains
-
-Array = npt.NDArray[np.float64]
 
 KKT_TOL = 1e-9
 """Accepted KKT residual, m (bound rows): the closed form's feasibility tolerance."""
 
 MAX_ITER = 60
 """Active-set iterations before giving up (and falling back to PIQP)."""
+
+Samples = TypeVar("Samples", Array, Int8Array)
+"""A warm-start vector: floats (duals) or int8 (modes)."""
 
 
 @dataclass(frozen=True)
@@ -72,20 +74,18 @@ class DualSolution:
 
     y: Array
     d: Array
-    modes: npt.NDArray[np.int8]
+    modes: Int8Array
     """Per row: 0 inactive (y = 0), ±1 held at the upper/lower bound, ±2 violated (y = ±ρ)."""
     iterations: int
     residual: float
     """KKT residual (primal and complementarity), m."""
 
     @property
-    def nonzero(self) -> npt.NDArray[np.intp]:
+    def nonzero(self) -> IndexArray:
         return np.flatnonzero(self.y)
 
 
-def kkt_residual(
-    d: Array, y: Array, modes: npt.NDArray[np.int8], lo: Array, hi: Array, rho: float
-) -> float:
+def kkt_residual(d: Array, y: Array, modes: Int8Array, lo: Array, hi: Array, rho: float) -> float:
     """Largest violation of the optimality conditions of the soft rows, m (∞ if y is off)."""
     up, dn = modes > 0, modes < 0
     if np.any(y[up] < 0.0) or np.any(y[dn] > 0.0) or np.any(np.abs(y) > rho * (1 + 1e-12)):
@@ -108,7 +108,7 @@ def solve_dual(
     hi: Array,
     rho: float,
     y0: Array | None = None,
-    modes0: npt.NDArray[np.int8] | None = None,
+    modes0: Int8Array | None = None,
 ) -> DualSolution | None:
     """Solve the dual above by a primal active-set method on the box −ρ ≤ y ≤ ρ.
 
@@ -186,7 +186,7 @@ def solve_dual(
     return None
 
 
-def shifted(values: npt.NDArray, N: int) -> npt.NDArray:
+def shifted(values: Samples, N: int) -> Samples:
     """Warm start: each row block (N samples) advanced by one tick, last sample repeated."""
     out = values.reshape(-1, N).copy()
     out[:, :-1] = out[:, 1:]

@@ -21,6 +21,7 @@ import time
 import numpy as np
 import numpy.typing as npt
 
+from common.arrays import Array
 from common.config import ModelConfig, MpcConfig
 from common.model import Axis, AxisModel, axis_model
 from services.central_mpc.active_set import (
@@ -32,8 +33,6 @@ from services.central_mpc.active_set import (
 )
 from services.central_mpc.preview import PreviewGains, preview_gains
 from services.central_mpc.qp import AxisQp, AxisSolution, horizon_steps
-
-Array = npt.NDArray[np.float64]
 
 FEASIBILITY_TOL = 1e-9
 """Constraint slack accepted on the closed-form solution, m (far below any physical size)."""

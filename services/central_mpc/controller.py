@@ -32,8 +32,11 @@ import numpy as np
 import numpy.typing as npt
 
 from common import messages as msg
+from common.arrays import Array
 from common.config import GaitConfig, ModelConfig, MpcConfig
-from common.pair import from_axis_frame, to_axis_frame, wrap_angle
+from common.filters import low_pass, low_pass_gain
+from common.geometry import wrap_angle
+from common.pair import from_axis_frame, to_axis_frame
 from services.central_mpc.axis_mpc import AxisMpc
 from services.central_mpc.qp import AxisSolution, MpcSolveError
 from services.central_mpc.stop import stop_step
@@ -42,8 +45,6 @@ from services.central_mpc.zmp_reference import (
     support_interval_at,
     zmp_reference,
 )
-
-Array = npt.NDArray[np.float64]
 
 
 @dataclass(frozen=True)
@@ -210,15 +211,16 @@ class CentralMpc:
                     s.vel = v.copy()
                 continue
             # Innovation minus its slow part (drift): only a sudden change is an error.
-            err = (m - s.pos) - self._bias[i]
+            innovation = m - s.pos
+            err = innovation - self._bias[i]
             if float(np.hypot(*err)) > self.cfg.jump_threshold:
                 s.pos = s.pos + err  # the error enters the state at once (section 8.1.2)
                 self.detected_errors.append((t, i + 1, err.copy()))
                 if self.cfg.reference_offset:
                     self.offsets[i].add(err, t, self.cfg.horizon_s)
             else:
-                a = self.T / (self.cfg.drift_time_constant + self.T)
-                self._bias[i] = self._bias[i] + a * err
+                a = low_pass_gain(self.T, self.cfg.drift_time_constant)
+                self._bias[i] = low_pass(self._bias[i], innovation, a)
         return self._state
 
     # -- tick ----------------------------------------------------------------------------------

@@ -18,10 +18,9 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from common.arrays import Array
 from common.config import MpcConfig
 from common.model import DELTA_ROW, AxisModel
-
-Array = npt.NDArray[np.float64]
 
 
 def prediction_matrices(model: AxisModel, N: int) -> tuple[Array, Array]:

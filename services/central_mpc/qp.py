@@ -39,11 +39,11 @@ import numpy.typing as npt
 import piqp
 import scipy.sparse as sp
 
+from common.arrays import Array
 from common.config import MpcConfig
 from common.model import DELTA_ROW, AxisModel
 from services.central_mpc.preview import stage_cost
 
-Array = npt.NDArray[np.float64]
 NX, NU = 6, 2
 NZ = NX + NU  # variables per stage
 

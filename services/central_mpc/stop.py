@@ -16,10 +16,7 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-import numpy.typing as npt
-
-Array = npt.NDArray[np.float64]
+from common.arrays import Array
 
 
 def stop_step(

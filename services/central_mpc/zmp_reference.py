@@ -21,9 +21,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
+from common.arrays import Array, BoolArray, IndexArray
+from common.geometry import foot_corners
 from common.messages import Footstep
-
-Array = npt.NDArray[np.float64]
 
 
 def _smoothstep(s: float) -> float:
@@ -76,7 +76,7 @@ def zmp_reference(steps: Sequence[Footstep], t0: float, T: float, N: int) -> Arr
     return zmp_reference_samples(steps, t0 + np.arange(1, N + 1) * T)
 
 
-def _ranks(*keys: Array) -> npt.NDArray[np.intp]:
+def _ranks(*keys: Array) -> IndexArray:
     """Rank of each step in the lexicographic order of ``keys`` (first key first), ties
     broken by list order: the step Python's ``min(..., key=lambda s: keys)`` returns has
     the lowest rank among those considered."""
@@ -86,7 +86,7 @@ def _ranks(*keys: Array) -> npt.NDArray[np.intp]:
     return rank
 
 
-def _argmin_rank(mask: npt.NDArray[np.bool_], rank: npt.NDArray[np.intp]) -> npt.NDArray[np.intp]:
+def _argmin_rank(mask: BoolArray, rank: IndexArray) -> IndexArray:
     """Per row, the step of lowest rank among ``mask`` (rows must not be empty)."""
     return np.where(mask, rank, rank.size).argmin(axis=1)
 
@@ -167,12 +167,8 @@ def support_interval_at(
     c, s_ = math.cos(theta), math.sin(theta)
     pts = []
     for st in active:
-        cy, sy = math.cos(st.yaw), math.sin(st.yaw)
-        for dl in (-0.5, 0.5):
-            for dw in (-0.5, 0.5):
-                px = st.x + cy * dl * foot_length - sy * dw * foot_width
-                py = st.y + sy * dl * foot_length + cy * dw * foot_width
-                pts.append((c * px + s_ * py, -s_ * px + c * py))
+        for px, py in foot_corners(st.x, st.y, st.yaw, foot_length, foot_width):
+            pts.append((c * px + s_ * py, -s_ * px + c * py))
     p = np.array(pts)
     return p.min(axis=0), p.max(axis=0)
 

@@ -40,8 +40,8 @@ from pathlib import Path
 from common import config as cfg
 from common import messages as m
 from common.bus import Bus, BusConfig
+from common.geometry import wrap_angle
 from common.net import port_open
-from common.pair import wrap_angle
 from services.recorder.analysis import analyse
 
 COLOURS = {

@@ -11,15 +11,16 @@ import math
 from collections.abc import Iterable, Sequence
 
 import numpy as np
-import numpy.typing as npt
 
+from common.arrays import Array
 from common.config import Box, Cylinder, WorldConfig
 from common.world_map import Rect, place_rects, rect_corners
 
-Polygon = npt.NDArray[np.float64]
+Polygon = Array
+"""A convex polygon: its K vertices (K, 2) in order around it, m."""
 
 
-def _point_segment_distance(p: Polygon, a: Polygon, b: Polygon) -> Polygon:
+def _point_segment_distance(p: Array, a: Array, b: Array) -> Array:
     """Distances of points p (N, 2) to the segment a-b, m."""
     ab = b - a
     t = np.clip(((p - a) @ ab) / max(float(ab @ ab), 1e-18), 0.0, 1.0)

@@ -31,8 +31,9 @@ from collections.abc import Sequence
 import numpy as np
 
 from common.config import Scenario
+from common.geometry import wrap_angle
 from common.messages import Footstep, Footsteps, Header, PlannerFootsteps
-from common.pair import robot_pose, wrap_angle
+from common.pair import robot_pose
 from common.world_map import WorldMap
 from services.planner.errors import FootstepCollision
 

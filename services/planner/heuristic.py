@@ -21,10 +21,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import numpy.typing as npt
 from scipy import ndimage, sparse
 from scipy.sparse import csgraph
 
+from common.arrays import Array, BoolArray
 from common.world_map import WorldMap
 
 GRID_EXCESS = 1.0 / math.cos(0.5 * math.atan2(1.0, 2.0))
@@ -32,7 +32,7 @@ GRID_EXCESS = 1.0 / math.cos(0.5 * math.atan2(1.0, 2.0))
 between move directions is atan(1/2) ≈ 26.6°)."""
 
 
-def disc_free_cells(world_map: WorldMap, radius: float) -> npt.NDArray[np.bool_]:
+def disc_free_cells(world_map: WorldMap, radius: float) -> BoolArray:
     """Fine cells (ny, nx) whose centre is free for a disc of ``radius`` (grown cell cover)."""
     res = world_map.resolution
     r = max(radius - res * math.sqrt(0.5), 0.0) + res * math.sqrt(0.5)
@@ -82,7 +82,7 @@ class DistanceMap:
         pf = np.zeros((cny + 4, cnx + 4), dtype=bool)
         pf[2:-2, 2:-2] = cf
 
-        def free_at(sx: int, sy: int) -> npt.NDArray[np.bool_]:
+        def free_at(sx: int, sy: int) -> BoolArray:
             """Free-ness of cell (cx + sx, cy + sy) for every coarse cell (cy, cx)."""
             return pf[2 + sy : 2 + sy + cny, 2 + sx : 2 + sx + cnx]
 
@@ -112,13 +112,13 @@ class DistanceMap:
         half = 0.5 * (self.k - 1)
         return (jx * self.k + half) * self.res, (jy * self.k + half) * self.res
 
-    def distances(self, gx: float, gy: float) -> npt.NDArray[np.float64]:
+    def distances(self, gx: float, gy: float) -> Array:
         """Grid distance (cny, cnx) from the goal's coarse cell centre, m (inf: unreachable)."""
         jx, jy = self.coarse_cell(gx, gy)
         dist = csgraph.dijkstra(self.graph, directed=True, indices=jy * self.cnx + jx)
         return dist.reshape(self.cny, self.cnx)
 
-    def lower_bound(self, gx: float, gy: float, tolerance: float) -> npt.NDArray[np.float64]:
+    def lower_bound(self, gx: float, gy: float, tolerance: float) -> Array:
         """Per fine cell (ny, nx): a lower bound of the centre path length to the goal, m.
 
         D(J)/κ bounds the free-space geodesic between coarse cell centres; the geodesic from

@@ -16,8 +16,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import numpy.typing as npt
 
+from common.arrays import BoolArray, IntArray
 from common.config import Scenario
 from common.world_map import (
     Rect,
@@ -31,9 +31,9 @@ from services.planner.primitives import Primitive, PrimitiveSet, primitive_durat
 
 @dataclass(frozen=True)
 class _HeadingTable:
-    offsets: npt.NDArray[np.int64]
+    offsets: IntArray
     """Concatenated flat cell offsets of every primitive's swept-minus-start cells."""
-    starts: npt.NDArray[np.int64]
+    starts: IntArray
     """Segment start of each primitive in ``offsets`` (for reduceat)."""
     dcell: tuple[int, ...]
     """Flat cell offset of each primitive's end."""
@@ -75,7 +75,7 @@ class Lattice:
             footprint_cell_offsets(footprint, (0.0, 0.0, 2 * math.pi * h / H), res)
             for h in range(H)
         ]
-        swept: list[npt.NDArray[np.int64]] = []
+        swept: list[IntArray] = []
         for p in self.primitives:
             swept.append(swept_cell_offsets(footprint, p.samples, res))
         reach = max(int(np.abs(c).max()) for c in swept + start_cells)
@@ -83,17 +83,17 @@ class Lattice:
         self.width = W = world_map.nx + 2 * pad
         occ = np.ones((world_map.ny + 2 * pad, W), dtype=bool)
         occ[pad : pad + world_map.ny, pad : pad + world_map.nx] = world_map.occupancy
-        self.occupancy_flat: npt.NDArray[np.bool_] = occ.ravel()
+        self.occupancy_flat: BoolArray = occ.ravel()
         self.n_cells = occ.size
 
-        def flat(cells: npt.NDArray[np.int64]) -> npt.NDArray[np.int64]:
+        def flat(cells: IntArray) -> IntArray:
             return cells[:, 1] * W + cells[:, 0]
 
         self.start_offsets = [flat(c) for c in start_cells]
         tables: list[_HeadingTable] = []
         for h in range(H):
             start_set = set(self.start_offsets[h].tolist())
-            offs: list[npt.NDArray[np.int64]] = []
+            offs: list[IntArray] = []
             dcell, end_h, cost, index = [], [], [], []
             for i, p in enumerate(self.primitives):
                 if p.start_heading != h:

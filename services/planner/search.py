@@ -25,7 +25,7 @@ from typing import Literal
 import numpy as np
 
 from common.config import Scenario
-from common.pair import wrap_angle
+from common.geometry import wrap_angle
 from common.world_map import WorldMap, inscribed_radius
 from services.planner.errors import (
     GoalInCollision,

@@ -15,8 +15,8 @@ from pathlib import Path
 import msgspec
 
 from common import messages as m
+from common.geometry import wrap_angle
 from common.keys import Keys
-from common.pair import wrap_angle
 from services.recorder.reading import RunContents, iter_run
 
 

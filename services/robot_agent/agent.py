@@ -32,9 +32,10 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-import numpy.typing as npt
 
+from common.arrays import Array
 from common.config import Scenario
+from common.filters import low_pass, low_pass_gain
 from common.messages import (
     ArmCmd,
     Footstep,
@@ -61,8 +62,6 @@ from services.robot_agent.kinematics import (
 )
 from services.robot_agent.mass import MassEstimator
 from services.robot_agent.schedule import FootCollision, FootstepSchedule
-
-Vector = npt.NDArray[np.float64]
 
 MAX_STD = 1e3
 """Reported in place of an infinite std (the bus rejects non-finite numbers), kg."""
@@ -127,7 +126,7 @@ class RobotAgent:
         """``stop_requested`` of the last state published (tick k − 1)."""
         self._rp = (0.0, 0.0)
         self._relative = (0.0, 0.0, 0.0)
-        self._last_odom: tuple[float, Vector] | None = None
+        self._last_odom: tuple[float, Array] | None = None
         self._com_vel = np.zeros(2)
         self._rest_cache: dict[float, float] = {}
         self.pending_plan: tuple[list[Footstep], float] | None = None
@@ -338,8 +337,8 @@ class RobotAgent:
         if self._last_odom is not None and t > self._last_odom[0]:
             raw = (xy - self._last_odom[1]) / (t - self._last_odom[0])
             # Low-passed: the odometry noise would dominate a raw difference.
-            a = self.dt / (self.scenario.estimator.velocity_time_constant + self.dt)
-            self._com_vel += a * (raw - self._com_vel)
+            a = low_pass_gain(self.dt, self.scenario.estimator.velocity_time_constant)
+            self._com_vel = low_pass(self._com_vel, raw, a)
         self._last_odom = (t, xy)
         yaw = math.atan2(math.sin(odom[2]), math.cos(odom[2]))
         return [float(xy[0]), float(xy[1]), yaw], [float(v) for v in self._com_vel]

@@ -17,21 +17,19 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-import numpy.typing as npt
 
+from common.arrays import Array
 from common.config import EstimatorConfig
 
-Vector = npt.NDArray[np.float64]
 
-
-def motor_torques(position_errors: Vector, kp: Vector) -> Vector:
+def motor_torques(position_errors: Array, kp: Array) -> Array:
     """τ_m = K (q_d − q) (eq. 28), N·m, per joint (K = the servo's kp, N·m/rad)."""
     return kp * position_errors
 
 
 def hand_force_least_squares(
-    tau_m: Vector, gravity: Vector, J_left: Vector, J_right: Vector, damping: float
-) -> Vector:
+    tau_m: Array, gravity: Array, J_left: Array, J_right: Array, damping: float
+) -> Array:
     """External forces on both hands (6: left xyz, right xyz), N, from eq. 27.
 
     Solves g(q) − τ_m = J_lᵀ F_l + J_rᵀ F_r in the damped least-squares sense:
@@ -43,7 +41,7 @@ def hand_force_least_squares(
     return np.linalg.solve(A.T @ A + damping * np.eye(6), A.T @ b)
 
 
-def deadband(value: Vector, threshold: float) -> Vector:
+def deadband(value: Array, threshold: float) -> Array:
     """Components with |v| < threshold read as 0, the others unchanged (section 8.2.1)."""
     v = np.asarray(value, dtype=float)
     return np.where(np.abs(v) < threshold, 0.0, v)
@@ -59,15 +57,15 @@ class ForceObserver:
     cfg: EstimatorConfig
     dt: float
     """Control period T, s."""
-    x: Vector = field(default_factory=lambda: np.zeros(6))
+    x: Array = field(default_factory=lambda: np.zeros(6))
     """Left and right external hand force, N, torso frame."""
-    P: Vector = field(init=False)
+    P: Array = field(init=False)
     """Per-component variance, N² (the covariance is diagonal with H = I)."""
 
     def __post_init__(self) -> None:
         self.P = np.full(6, self.cfg.force_initial_std**2)
 
-    def update(self, measured: Vector) -> Vector:
+    def update(self, measured: Array) -> Array:
         """One predict + correct step with a measured 6-vector (N); returns the new state."""
         P_pred = self.P + self.cfg.force_process_noise * self.dt
         gain = P_pred / (P_pred + self.cfg.force_measurement_noise)
@@ -76,15 +74,15 @@ class ForceObserver:
         return self.x
 
     @property
-    def total(self) -> Vector:
+    def total(self) -> Array:
         """Sum of both hand forces (3), N, torso frame."""
         return self.x[:3] + self.x[3:]
 
     @property
-    def total_variance(self) -> Vector:
+    def total_variance(self) -> Array:
         """Variance of each component of :attr:`total`, N² (independent hands)."""
         return self.P[:3] + self.P[3:]
 
-    def output(self) -> Vector:
+    def output(self) -> Array:
         """The total external force with the deadband applied, N (what the agent publishes)."""
         return deadband(self.total, self.cfg.force_deadband)

@@ -15,12 +15,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import numpy.typing as npt
 import pinocchio as pin
+
+from common.arrays import Array
 
 ROBOT_MJCF = Path(__file__).resolve().parents[2] / "common" / "assets" / "robot.xml"
 
-Vector = npt.NDArray[np.float64]
 
 ARM_SIDES = ("l", "r")
 """Left, right: the order of every per-hand pair here."""
@@ -39,9 +39,9 @@ class ArmModel:
     """Left, right hand bodies (grip points) frames."""
     arm_joints: tuple[tuple[int, ...], tuple[int, ...]] = field(init=False)
     """Indices in q of the left and right arm joints."""
-    lower: Vector = field(init=False)
+    lower: Array = field(init=False)
     """Joint lower limits, rad (the model's, cached as an array)."""
-    upper: Vector = field(init=False)
+    upper: Array = field(init=False)
     """Joint upper limits, rad."""
     _torso_inv: pin.SE3 | None = field(init=False, default=None)
     """Inverse torso placement when constant (torso on the fixed root), else None."""
@@ -78,7 +78,7 @@ class ArmModel:
     def nq(self) -> int:
         return self.model.nq
 
-    def q_from_dict(self, joints: Mapping[str, float], default: Vector | None = None) -> Vector:
+    def q_from_dict(self, joints: Mapping[str, float], default: Array | None = None) -> Array:
         """Joint dict (rad, by name) → configuration vector; missing joints from ``default``."""
         q = np.zeros(self.nq) if default is None else np.array(default, dtype=float)
         for i, name in enumerate(self.joint_names):
@@ -86,15 +86,15 @@ class ArmModel:
                 q[i] = joints[name]
         return q
 
-    def dict_from_q(self, q: Vector) -> dict[str, float]:
+    def dict_from_q(self, q: Array) -> dict[str, float]:
         return {name: float(q[i]) for i, name in enumerate(self.joint_names)}
 
-    def forward(self, q: Vector) -> None:
+    def forward(self, q: Array) -> None:
         """Forward kinematics and frame placements for q (rad)."""
         pin.forwardKinematics(self.model, self.data, q)
         pin.updateFramePlacements(self.model, self.data)
 
-    def _memo_get(self, q: Vector, name: str) -> object | None:
+    def _memo_get(self, q: Array, name: str) -> object | None:
         key = np.asarray(q, dtype=float).tobytes()
         if key != self._memo_key:
             self._memo_key = key
@@ -110,7 +110,7 @@ class ArmModel:
             torso_inv = oMf[self.torso_frame].inverse()
         return torso_inv * oMf[self.hand_frames[0]], torso_inv * oMf[self.hand_frames[1]]
 
-    def hand_poses(self, q: Vector) -> tuple[pin.SE3, pin.SE3]:
+    def hand_poses(self, q: Array) -> tuple[pin.SE3, pin.SE3]:
         """T_{r}^{hl}, T_{r}^{hr}: left and right hand poses in the torso frame.
 
         Memoized for the last q (the returned poses are shared: do not modify them).
@@ -122,7 +122,7 @@ class ArmModel:
             self._memo["poses"] = poses
         return poses  # type: ignore[return-value]
 
-    def hand_jacobians(self, q: Vector) -> tuple[Vector, Vector]:
+    def hand_jacobians(self, q: Array) -> tuple[Array, Array]:
         """6×nq Jacobians of the hand sites (linear; angular), torso-aligned axes.
 
         The torso is the fixed root, so world-aligned = torso-aligned. Memoized for the last
@@ -135,7 +135,7 @@ class ArmModel:
             self._memo["jacobians"] = jacs
         return jacs  # type: ignore[return-value]
 
-    def _frame_jacobians(self) -> tuple[Vector, Vector]:
+    def _frame_jacobians(self) -> tuple[Array, Array]:
         """Hand Jacobians from the joint Jacobians now in ``data`` (read-only arrays)."""
         rf = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
         out = []
@@ -145,7 +145,7 @@ class ArmModel:
             out.append(J)
         return out[0], out[1]
 
-    def poses_at(self, q: Vector) -> tuple[pin.SE3, pin.SE3]:
+    def poses_at(self, q: Array) -> tuple[pin.SE3, pin.SE3]:
         """Hand poses at q (rad), torso frame, not memoized (an IK iterate).
 
         Leaves the kinematics of q in ``data`` for :meth:`jacobians_at_last_poses`.
@@ -153,12 +153,12 @@ class ArmModel:
         self.forward(q)
         return self._poses_from_data()
 
-    def jacobians_at_last_poses(self) -> tuple[Vector, Vector]:
+    def jacobians_at_last_poses(self) -> tuple[Array, Array]:
         """Hand Jacobians at the q of the last :meth:`poses_at` (no second FK pass)."""
         pin.computeJointJacobians(self.model, self.data)
         return self._frame_jacobians()
 
-    def gravity(self, q: Vector) -> Vector:
+    def gravity(self, q: Array) -> Array:
         """g(q) of eq. 26: joint torques that hold the arms still against gravity, N·m.
 
         Memoized for the last q (read-only array).
@@ -180,12 +180,12 @@ def hands_midpoint(T_hl: pin.SE3, T_hr: pin.SE3) -> pin.SE3:
     return pin.SE3(T_hl.rotation @ half, 0.5 * (T_hl.translation + T_hr.translation))
 
 
-def hand_errors(T_h: pin.SE3, T_h_ref: pin.SE3) -> tuple[Vector, Vector]:
+def hand_errors(T_h: pin.SE3, T_h_ref: pin.SE3) -> tuple[Array, Array]:
     """(R_e, P_e) of eq. 24: R_e = R^{h,ref} R^{hᵀ}, P_e = P^{h,ref} − P^h (m), torso frame."""
     return T_h_ref.rotation @ T_h.rotation.T, T_h_ref.translation - T_h.translation
 
 
-def rotation_angle(R: Vector) -> float:
+def rotation_angle(R: Array) -> float:
     """Angle of a rotation matrix, rad (the scalar orientation error |R_e|)."""
     return float(np.linalg.norm(pin.log3(R)))
 
@@ -193,18 +193,18 @@ def rotation_angle(R: Vector) -> float:
 # -- eq. 21-22: object pose and relative pose through the table ------------------------------
 
 
-def se2(x: float, y: float, yaw: float) -> Vector:
+def se2(x: float, y: float, yaw: float) -> Array:
     """Planar homogeneous transform (3×3)."""
     c, s = math.cos(yaw), math.sin(yaw)
     return np.array([[c, -s, x], [s, c, y], [0.0, 0.0, 1.0]])
 
 
-def se2_params(T: Vector) -> tuple[float, float, float]:
+def se2_params(T: Array) -> tuple[float, float, float]:
     """(x, y, yaw) of a planar transform."""
     return float(T[0, 2]), float(T[1, 2]), math.atan2(T[1, 0], T[0, 0])
 
 
-def se2_inv(T: Vector) -> Vector:
+def se2_inv(T: Array) -> Array:
     R, t = T[:2, :2], T[:2, 2]
     out = np.eye(3)
     out[:2, :2] = R.T

@@ -14,6 +14,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from common.filters import low_pass, low_pass_gain
+
 
 @dataclass
 class MassEstimator:
@@ -30,8 +32,9 @@ class MassEstimator:
     _force_var: float = math.inf
 
     @property
-    def alpha(self) -> float:
-        return self.dt / (self.time_constant + self.dt)
+    def gain(self) -> float:
+        """α of the low-pass (:func:`common.filters.low_pass_gain`), dimensionless."""
+        return low_pass_gain(self.dt, self.time_constant)
 
     def update(self, external_force_z: float, force_variance_z: float) -> float:
         """New share from the external vertical hand force (N, +up) and its variance (N²)."""
@@ -39,9 +42,9 @@ class MassEstimator:
         if self.mean is None:
             self.mean, self._var = raw, 0.0
         else:
-            a = self.alpha
+            a = self.gain
             delta = raw - self.mean
-            self.mean += a * delta
+            self.mean = low_pass(self.mean, raw, a)
             self._var = (1.0 - a) * (self._var + a * delta * delta)
         self._force_var = force_variance_z
         return self.mean
@@ -56,5 +59,5 @@ class MassEstimator:
         """1-sigma of :attr:`share`, kg (inf before the first update)."""
         if self.mean is None:
             return math.inf
-        a = self.alpha
+        a = self.gain
         return math.sqrt(self._var * a / (2.0 - a) + self._force_var / self.g**2)

@@ -28,19 +28,17 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-import numpy.typing as npt
 
+from common.arrays import Array
 from common.config import FsmConfig
 from common.messages import Footstep
 from services.robot_agent.fsm import step_scale
-
-Vector = npt.NDArray[np.float64]
 
 FootCollision = Callable[[float, float, float], bool]
 """(x, y, yaw) of a foot centre in the world frame (m, rad) → the footprint hits an obstacle."""
 
 
-def carrying_axis(robot: int, foot_yaw: float) -> npt.NDArray[np.float64]:
+def carrying_axis(robot: int, foot_yaw: float) -> Array:
     """Unit carrying axis (robot 1 → robot 2) in the world from a foot's yaw (common.pair)."""
     sign = 1.0 if robot == 1 else -1.0  # robot 2 faces θ + π
     return sign * np.array([math.cos(foot_yaw), math.sin(foot_yaw)])
@@ -50,7 +48,7 @@ def carrying_axis(robot: int, foot_yaw: float) -> npt.NDArray[np.float64]:
 class _Step:
     nominal: Footstep
     """Plan-time step from the planner (times from path start)."""
-    xy: npt.NDArray[np.float64]
+    xy: Array
     """Position used (nominal + offsets), m, world."""
     t_start: float | None = None
     """Sim time of landing once locked, s."""
@@ -77,12 +75,12 @@ class FootstepSchedule:
     _first_open: int = 0
     """Index of the first step whose support has not ended."""
     """Index of the first unlocked step."""
-    _offset: npt.NDArray[np.float64] = field(default_factory=lambda: np.zeros(2))
+    _offset: Array = field(default_factory=lambda: np.zeros(2))
     """Cumulative world xy offset of the locked modifications, m."""
-    _pending: npt.NDArray[np.float64] = field(default_factory=lambda: np.zeros(2))
+    _pending: Array = field(default_factory=lambda: np.zeros(2))
     """Tentative increment of the next step (current FSM state), m."""
     _freeze_at: float | None = None
-    _checked_cache: dict[tuple[int, float, float], Vector] = field(default_factory=dict)
+    _checked_cache: dict[tuple[int, float, float], Array] = field(default_factory=dict)
     """Collision-checked positions by (step, offset): a modified plan is checked once."""
     hold_reason: str = ""
 
@@ -196,7 +194,7 @@ class FootstepSchedule:
         while self._first_open < self._next and self._steps[self._first_open].t_end is not None:
             self._first_open += 1
 
-    def _increment(self, k: int, fsm_state: int) -> npt.NDArray[np.float64]:
+    def _increment(self, k: int, fsm_state: int) -> Array:
         """Offset change of step k in ``fsm_state``: (scale − 1) × its axis displacement, m."""
         if k == 0 or k >= len(self._steps) or fsm_state == 1:
             return np.zeros(2)
@@ -206,7 +204,7 @@ class FootstepSchedule:
         scale = step_scale(fsm_state, self.robot, along, self.cfg)
         return (scale - 1.0) * along * axis
 
-    def _checked(self, nominal: Footstep, offset: Vector) -> Vector:
+    def _checked(self, nominal: Footstep, offset: Array) -> Array:
         """Position nominal + offset, or a fallback that does not collide (then the nominal)."""
         base = np.array([nominal.x, nominal.y])
         if self.collides is None or not np.any(offset):
