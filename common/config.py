@@ -18,6 +18,8 @@ from typing import Literal
 
 import msgspec
 
+from common.errors import Rejected
+
 SCENARIO_DIR = Path(__file__).resolve().parent.parent / "scenarios"
 DEFAULT_SCENARIO = SCENARIO_DIR / "default.toml"
 
@@ -387,8 +389,9 @@ RUNTIME_PARAMS: dict[str, tuple[str, ...]] = {
 """Per service, the dotted parameters a user may change at run time by a put on …/params."""
 
 
-class ConfigError(ValueError):
-    """A scenario file that cannot be used, with the file and the offending field."""
+class ConfigError(Rejected):
+    """A scenario (a file, or a parameter set at run time) that cannot be used, with the
+    source and the offending field."""
 
 
 def load_scenario(path: str | Path | None = None) -> Scenario:

@@ -21,6 +21,8 @@ from typing import Annotated, Any, Literal, TypeVar
 import msgspec
 from msgspec import Meta
 
+from common.errors import Rejected
+
 # -- constrained scalars ---------------------------------------------------------------------
 
 Float = Annotated[float, Meta(description="finite float")]
@@ -399,7 +401,7 @@ _ENCODER = msgspec.json.Encoder()
 _DECODERS: dict[type, msgspec.json.Decoder] = {}
 
 
-class DecodeError(ValueError):
+class DecodeError(Rejected):
     """A payload that is not a valid message: ``str(exc)`` says which field and why."""
 
 

@@ -32,7 +32,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from common.config import ArmConfig
+from common.config import ArmConfig, ConfigError
 
 ROBOT_XML = Path(__file__).resolve().parent / "assets" / "robot.xml"
 """The one robot MJCF.
@@ -117,7 +117,7 @@ def wrist_kp(arm: ArmConfig) -> float:
     c_stiff = (PITCH_LEVERS["shoulder_pitch"] ** 2 + PITCH_LEVERS["elbow"] ** 2) / arm.servo_kp
     c_wrist = c_arm - c_stiff
     if c_wrist <= 0.0:
-        raise ValueError(
+        raise ConfigError(
             f"hand_stiffness {arm.hand_stiffness} N/m is stiffer than the shoulder/elbow servos "
             f"allow (kp {arm.servo_kp} N·m/rad)"
         )

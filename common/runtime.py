@@ -11,10 +11,13 @@ A service is a thin layer over its numerical core::
 :meth:`Service.start` declares the liveliness token ``<root>/alive/<name>``, the
 ``<root>/<name>/status`` queryable (uptime, tick, counters, last error) and
 ``<root>/<name>/params`` (get: read all parameters; put a :class:`~common.messages.ParamSet`:
-change one that :data:`common.config.RUNTIME_PARAMS` lists as writable). Every rejected
-input is answered on ``<root>/<name>/error`` with the key and the reason, and logged; the
-service keeps running. SIGINT/SIGTERM set :attr:`Service.stop_event`; :meth:`close`
-(also on ``with`` exit) undeclares everything after in-flight handlers have returned.
+change one that :data:`common.config.RUNTIME_PARAMS` lists as writable). Every input a handler
+refuses (:class:`~common.errors.Rejected`, a payload that does not decode included) is answered
+on ``<root>/<name>/error`` with the key and the reason, and logged; any other exception from a
+handler is an internal error: logged with its traceback and answered as ``internal error: …``,
+so a bug is never presented as the sender's fault. Either way the service keeps running.
+SIGINT/SIGTERM set :attr:`Service.stop_event`; :meth:`close` (also on ``with`` exit)
+undeclares everything after in-flight handlers have returned.
 
 A service off the control loop (the recorder, the planner) is made with ``background=True``:
 it lowers its own CPU priority (:data:`BACKGROUND_NICENESS`) before any of its threads exist,
@@ -38,6 +41,7 @@ import zenoh
 from common import config as cfg
 from common import messages as m
 from common.bus import Bus, BusConfig, TypedPublisher
+from common.errors import Rejected
 from common.logs import get_logger
 
 M = TypeVar("M", bound=m.Message)
@@ -75,7 +79,8 @@ class Service:
         self.stop_event = threading.Event()
         self.started_at = time.monotonic()
         self.on_param = on_param
-        """Called with (name, value) after a run-time parameter changed; may raise ValueError."""
+        """Called with (name, value) after a run-time parameter changed; raises
+        :class:`~common.errors.Rejected` to refuse the value (the old scenario stays)."""
         self._lock = threading.RLock()
         self._clock_stamp = 0.0
         self._error_pub = self.bus.publisher(self.keys.error(name), m.Error)
@@ -90,8 +95,8 @@ class Service:
         if threading.current_thread() is threading.main_thread():
             for sig in (signal.SIGINT, signal.SIGTERM):
                 signal.signal(sig, lambda signum, _frame: self.request_stop(f"signal {signum}"))
-        self.bus.queryable(self.keys.status(self.name), self._on_status)
-        self.bus.queryable(self.keys.params(self.name), self._on_params_get)
+        self.queryable(self.keys.status(self.name), self._on_status)
+        self.queryable(self.keys.params(self.name), self._on_params_get)
         self.subscribe(self.keys.params(self.name), m.ParamSet, self._on_params_set)
         self.bus.declare_token(self.keys.alive(self.name))
         self.state = "running"
@@ -134,7 +139,9 @@ class Service:
     def subscribe(
         self, key: str, kind: type[M], handler: Callable[[str, M], None], *, direct: bool = True
     ) -> zenoh.Subscriber:
-        """Subscribe with validation: a bad payload or a handler failure → :meth:`reject`.
+        """Subscribe with validation: a bad payload, a refusal or a handler failure →
+        :meth:`reject` (a failure other than :class:`~common.errors.Rejected` as
+        ``internal error: …``, with its traceback in the log).
 
         ``direct=False`` for a handler that may take long (see :meth:`Bus.subscribe`).
         """
@@ -145,11 +152,8 @@ class Service:
             try:
                 self.counters[f"rx.{kind.__name__}"] += 1
                 handler(key_str, msg)
-            except ValueError as exc:  # semantic rejection by the core
-                self.reject(key_str, m.encode(msg), str(exc))
             except Exception as exc:
-                self.log.error("handler failed", key=key_str, trace=traceback.format_exc())
-                self.reject(key_str, m.encode(msg), f"internal error: {exc!r}")
+                self._handler_failed(key_str, m.encode(msg), exc)
             finally:
                 with self._inflight_done:
                     self._inflight -= 1
@@ -159,6 +163,43 @@ class Service:
             self.reject(key_str, payload, str(exc))
 
         return self.bus.subscribe(key, kind, on_message, on_invalid, direct=direct)
+
+    def queryable(self, key: str, handler: Callable[[zenoh.Query], None]) -> zenoh.Queryable:
+        """Declare a queryable whose failures are answered like a subscriber's.
+
+        ``handler`` replies itself. If it raises, the query gets an error reply with the
+        reason and the failure goes to :meth:`reject`: a :class:`~common.errors.Rejected`
+        as is, anything else as ``internal error: …`` with its traceback in the log.
+        """
+
+        def on_query(query: zenoh.Query) -> None:
+            try:
+                handler(query)
+            except Exception as exc:
+                body = query.payload.to_bytes() if query.payload is not None else b""
+                reason = self._handler_failed(
+                    str(query.key_expr), body or str(query.selector).encode(), exc
+                )
+                try:
+                    query.reply_err(reason.encode())
+                except Exception as reply_exc:  # the querier may be gone; the log has it
+                    self.log.error("could not reply", reason=repr(reply_exc))
+
+        return self.bus.queryable(key, on_query)
+
+    def _handler_failed(self, key: str, payload: bytes, exc: Exception) -> str:
+        """Answer a handler's exception on ``…/error``; returns the reason given.
+
+        Only :class:`~common.errors.Rejected` is the sender's fault; anything else is a bug
+        here, so its traceback goes to the log.
+        """
+        if isinstance(exc, Rejected):
+            reason = str(exc)
+        else:
+            self.log.error("handler failed", key=key, trace=traceback.format_exc())
+            reason = f"internal error: {exc!r}"
+        self.reject(key, payload, reason)
+        return reason
 
     def reject(self, key: str, payload: bytes, reason: str) -> None:
         """Answer a rejected input on ``…/error`` and in the log; never raises."""
@@ -216,14 +257,11 @@ class Service:
 
     def _on_params_set(self, key: str, msg: m.ParamSet) -> None:
         if msg.name not in self.writable_params():
-            raise ValueError(
+            raise Rejected(
                 f"parameter {msg.name!r} is not writable at run time; writable: "
                 f"{', '.join(self.writable_params()) or 'none'}"
             )
-        try:
-            scenario = cfg.set_param(self.scenario, msg.name, msg.value)
-        except cfg.ConfigError as exc:
-            raise ValueError(str(exc)) from None
+        scenario = cfg.set_param(self.scenario, msg.name, msg.value)  # ConfigError: Rejected
         value: Any = cfg.get_param(scenario, msg.name)
         previous, self.scenario = self.scenario, scenario
         if self.on_param is not None:

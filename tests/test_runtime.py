@@ -6,9 +6,14 @@ import json
 import threading
 import time
 
+import numpy as np
 import zenoh
 
 from common import messages as m
+from common.bus import BusConfig
+from common.config import load_scenario
+from common.errors import Rejected
+from common.runtime import Service
 from tests.conftest import BusEnv, Proc, wait_for
 from tests.malformed import malformed_payloads
 
@@ -127,3 +132,51 @@ def test_malformed_payloads_on_every_key_the_planner_listens_to_are_each_answere
     assert status.state == "running" and status.counters["errors"] == 1000
     assert proc.alive()
     assert proc.stop() == 0
+
+
+def _numpy_bug(*_args: object) -> None:
+    """A shape bug in a core: NumPy raises a plain ValueError."""
+    np.zeros(2) @ np.zeros(3)
+
+
+def _refusal(*_args: object) -> None:
+    raise Rejected("goal out of reach")
+
+
+def test_a_plain_value_error_is_an_internal_error_and_a_rejected_is_a_refusal(
+    bus_env: BusEnv, capfd
+) -> None:
+    """A handler's ValueError (a NumPy bug) is not the sender's fault; only Rejected is."""
+    config = BusConfig(connect=(bus_env.endpoint,), root=bus_env.root)
+    errors: list[m.Error] = []
+    with Service("probe", load_scenario(), bus_config=config) as svc:
+        root = svc.keys.root
+        svc.subscribe(f"{root}/probe/bug", m.Goal, _numpy_bug)
+        svc.subscribe(f"{root}/probe/refuse", m.Goal, _refusal)
+        svc.queryable(f"{root}/probe/query_bug", _numpy_bug)
+        svc.queryable(f"{root}/probe/query_refuse", _refusal)
+        with bus_env.bus() as bus:
+            bus.subscribe(bus.keys.error("probe"), m.Error, lambda _k, e: errors.append(e), print)
+            time.sleep(0.3)
+            goal = m.encode(m.Goal(x=2.0, y=1.0))
+            bus.session.put(f"{root}/probe/bug", goal)
+            wait_for(lambda: len(errors) == 1, timeout=10, what="the bug's error")
+            bus.session.put(f"{root}/probe/refuse", goal)
+            wait_for(lambda: len(errors) == 2, timeout=10, what="the refusal")
+            ((_, bug_reply, bug_ok),) = bus.get(f"{root}/probe/query_bug")
+            ((_, refuse_reply, refuse_ok),) = bus.get(f"{root}/probe/query_refuse")
+            wait_for(lambda: len(errors) == 4, timeout=10, what="the queries' errors")
+        assert svc.status().counters["errors"] == 4
+    bug, refusal, query_bug, query_refusal = errors
+    assert bug.key.endswith("/probe/bug")
+    assert bug.reason.startswith("internal error: ValueError(")
+    assert refusal.key.endswith("/probe/refuse")
+    assert refusal.reason == "goal out of reach"
+    assert not bug_ok and bug_reply.decode().startswith("internal error: ValueError(")
+    assert query_bug.reason == bug_reply.decode()
+    assert not refuse_ok and refuse_reply == b"goal out of reach"
+    assert query_refusal.reason == "goal out of reach"
+    log = capfd.readouterr().err
+    assert log.count("handler failed") == 2  # the bugs' tracebacks are logged ...
+    assert "Traceback" in log and "matmul" in log
+    assert log.count("rejected input") == 4  # ... and every failure is answered

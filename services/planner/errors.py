@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+from common.errors import Rejected
 
-class PlanningError(ValueError):
+
+class PlanningError(Rejected):
     """Base of every planner refusal."""
 
 

@@ -8,8 +8,9 @@
 - ``<root>/planner/plan`` (queryable): a path for the goal in the payload
   (:class:`~common.messages.PlanRequest`) or the selector (``?x=2;y=1;yaw=0``); nothing is
   published. Refusals are error replies.
-- Every refusal (goal outside the map, goal or start in collision, no path, malformed goal)
-  is also answered on ``<root>/planner/error`` with the reason; the service keeps serving.
+- Every refusal (a :class:`~common.errors.Rejected`: goal outside the map, goal or start in
+  collision, no path, malformed goal) is also answered on ``<root>/planner/error`` with the
+  reason; the service keeps serving.
 """
 
 from __future__ import annotations
@@ -23,9 +24,9 @@ import zenoh
 
 from common import config as cfg
 from common import messages as m
+from common.errors import Rejected
 from common.pair import center_pose
 from common.runtime import Service
-from services.planner.errors import PlanningError
 from services.planner.footsteps import plan_footsteps, planner_footsteps_message
 from services.planner.search import Planner, PlanResult
 
@@ -48,7 +49,7 @@ class PlannerService:
         svc.subscribe(keys.clock, m.Clock, self.on_clock)
         for robot in (1, 2):
             svc.subscribe(keys.state(robot), m.RobotState, self.on_state)
-        svc.bus.queryable(keys.planner_plan, self.on_plan_query)
+        svc.queryable(keys.planner_plan, self.on_plan_query)
 
     # -- inputs ------------------------------------------------------------------------------
 
@@ -72,7 +73,8 @@ class PlannerService:
     def plan(
         self, goal: m.Goal | m.PlanRequest, start: tuple[float, float, float] | None = None
     ) -> tuple[PlanResult, tuple[list[m.Footstep], list[m.Footstep]]]:
-        """Path and footsteps, or a :class:`PlanningError` with the reason."""
+        """Path and footsteps; raises :class:`~services.planner.errors.PlanningError` (a
+        :class:`~common.errors.Rejected`) with the reason."""
         start = start or self.current_start()
         result = self.planner.plan(start, (goal.x, goal.y, goal.yaw))
         return result, plan_footsteps(result.poses, self.svc.scenario, self.planner.map)
@@ -103,16 +105,11 @@ class PlannerService:
         )
 
     def on_plan_query(self, query: zenoh.Query) -> None:
+        """Reply with the path; a refusal raises (the runtime replies with the error)."""
         key = str(query.key_expr)
-        try:
-            request = self._request_of(query)
-            start = tuple(request.start) if request.start is not None else None
-            result, _ = self.plan(request, start)  # type: ignore[arg-type]
-        except (m.DecodeError, PlanningError, ValueError) as exc:
-            payload = query.payload.to_bytes() if query.payload is not None else b""
-            self.svc.reject(key, payload or str(query.selector).encode(), str(exc))
-            query.reply_err(str(exc).encode())
-            return
+        request = self._request_of(query)
+        start = tuple(request.start) if request.start is not None else None
+        result, _ = self.plan(request, start)  # type: ignore[arg-type]
         goal = m.Goal(x=request.x, y=request.y, yaw=request.yaw)
         stamp, tick = self._clock
         reply = self.path_message(result, goal, self.path_pub.header(stamp, tick))
@@ -124,15 +121,15 @@ class PlannerService:
             return m.decode(query.payload.to_bytes(), m.PlanRequest)
         params = dict(query.parameters)
         if not params:
-            raise ValueError("no goal: give a PlanRequest payload or ?x=..;y=..;yaw=..")
+            raise Rejected("no goal: give a PlanRequest payload or ?x=..;y=..;yaw=..")
         try:
             values = {k: float(v) for k, v in params.items()}
         except ValueError:
-            raise ValueError(f"selector parameters must be numbers: {params}") from None
+            raise Rejected(f"selector parameters must be numbers: {params}") from None
         try:
             return msgspec.convert(values, m.PlanRequest)
         except msgspec.ValidationError as exc:
-            raise ValueError(f"invalid plan request: {exc}") from None
+            raise Rejected(f"invalid plan request: {exc}") from None
 
 
 def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.ArgumentParser:

@@ -14,6 +14,7 @@ import rerun as rr
 
 from common import config as cfg
 from common import messages as m
+from common.errors import Rejected
 from common.keys import Keys
 from common.logs import Logger
 from services.recorder.rerun_mapping import RerunMapper, blueprint
@@ -35,11 +36,11 @@ class RerunTarget:
     def parse(cls, words: list[str], grpc_port: int, web_port: int) -> RerunTarget:
         mode, *rest = words or ["none"]
         if mode not in ("spawn", "connect", "serve", "save", "none"):
-            raise ValueError(f"--rerun: unknown mode {mode!r}")
+            raise Rejected(f"--rerun: unknown mode {mode!r}")
         if mode in ("connect", "save") and len(rest) != 1:
-            raise ValueError(f"--rerun {mode} needs one argument (URL or FILE)")
+            raise Rejected(f"--rerun {mode} needs one argument (URL or FILE)")
         if mode not in ("connect", "save") and rest:
-            raise ValueError(f"--rerun {mode} takes no argument")
+            raise Rejected(f"--rerun {mode} takes no argument")
         return cls(mode, rest[0] if rest else None, grpc_port, web_port)
 
 
