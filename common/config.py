@@ -97,9 +97,9 @@ class MpcConfig(Section, kw_only=True):
     jump_threshold: float = 0.015
     """A sudden change this large of the measured-minus-predicted CoM is a detected position
     error, m (the state jumps by it and, with reference_offset, the reference shifts).
-    Well above the odometry noise (sim.odometry_noise = 2 mm per axis: the former 5 mm was
-    exceeded by noise alone on 4 % of ticks, and every such false detection jumped the state
-    and shifted the ZMP reference for good)."""
+    Well above the odometry noise (sim.odometry_noise = 2 mm per axis): a threshold within a
+    few sigma of it is crossed by noise alone on a few percent of ticks, and every false
+    detection jumps the state and shifts the ZMP reference for good."""
     drift_time_constant: float = 3.0
     """Time constant of the slow part of measured − predicted CoM (odometry drift), s: it is
     tracked and not taken as a position error (the commands live in the robot's own frame,

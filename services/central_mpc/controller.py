@@ -181,9 +181,9 @@ class CentralMpc:
         before this one), with the CoMs ``measured`` by odometry: the state starts at rest on
         the references, and the drift estimate at the readings' offset from them.
 
-        A restarted MPC process started from the readings instead, and after a minute of
-        walking each robot's odometry has drifted about 2.5 cm its own way: the first
-        command stepped each CoM by its drift, as a stop and resume once did.
+        Starting from the readings would step each CoM by its odometry drift on the first
+        command: after a minute of walking each robot's odometry has drifted about 2.5 cm
+        its own way.
         """
         if self._state is not None:
             raise ValueError("start_from_references() on a controller that has a state")
@@ -341,7 +341,7 @@ class CentralMpc:
         The measured CoMs (x, y, m, world) at sim time ``t`` (s) go through the state update
         of :meth:`step`: the first becomes the state, later ones feed the drift estimate (or
         a detected jump moves the state). So a walk that follows starts from where the robots
-        stood, as its own prediction. Starting it from a fresh reading instead stepped the
+        stood, as its own prediction: starting it from a fresh reading would step the
         commanded CoMs by that reading's noise (``sim.odometry_noise``, 2 mm per axis) and,
         after a walk, by the odometry drift. ``safe_stop`` marks the commands (a user stop).
         """

@@ -1,9 +1,9 @@
 """How a hold brings a moving CoM to rest: a critically damped stop.
 
-A hold used to set the CoM's velocity and acceleration to zero at once. The robot's base
-then braked in one tick: a CoM walking at 0.2 m/s decelerated at about 6 m/s², and the
-measured ZMP jumped 15-22 cm ahead of the feet (``c − c̈/ω²`` of the LIPM, eq. 10). Here the
-velocity v of each axis follows
+The stop is gradual because braking in one tick (velocity and acceleration set to zero at
+once) decelerates a CoM walking at 0.2 m/s at about 6 m/s², and the measured ZMP
+(``c − c̈/ω²`` of the LIPM, eq. 10) jumps 15-22 cm ahead of the feet. So the velocity v of
+each axis follows
 
     v̈ + 2λ·v̇ + λ²·v = 0,
 
