@@ -22,6 +22,8 @@ from typing import Literal
 
 import msgspec
 
+from common.errors import Rejected
+
 SCENARIO_DIR = Path(__file__).resolve().parent.parent / "scenarios"
 DEFAULT_SCENARIO = SCENARIO_DIR / "default.toml"
 
@@ -99,9 +101,9 @@ class MpcConfig(Section, kw_only=True):
     jump_threshold: float = 0.015
     """A sudden change this large of the measured-minus-predicted CoM is a detected position
     error, m (the state jumps by it and, with reference_offset, the reference shifts).
-    Well above the odometry noise (sim.odometry_noise = 2 mm per axis: the former 5 mm was
-    exceeded by noise alone on 4 % of ticks, and every such false detection jumped the state
-    and shifted the ZMP reference for good)."""
+    Well above the odometry noise (sim.odometry_noise = 2 mm per axis): a threshold within a
+    few sigma of it is crossed by noise alone on a few percent of ticks, and every false
+    detection jumps the state and shifts the ZMP reference for good."""
     drift_time_constant: float = 3.0
     """Time constant of the slow part of measured − predicted CoM (odometry drift), s: it is
     tracked and not taken as a position error (the commands live in the robot's own frame,
@@ -391,8 +393,9 @@ RUNTIME_PARAMS: dict[str, tuple[str, ...]] = {
 """Per service, the dotted parameters a user may change at run time by a put on …/params."""
 
 
-class ConfigError(ValueError):
-    """A scenario file that cannot be used, with the file and the offending field."""
+class ConfigError(Rejected):
+    """A scenario (a file, or a parameter set at run time) that cannot be used, with the
+    source and the offending field."""
 
 
 def load_scenario(path: str | Path | None = None) -> Scenario:

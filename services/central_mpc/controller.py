@@ -32,8 +32,11 @@ import numpy as np
 import numpy.typing as npt
 
 from common import messages as msg
+from common.arrays import Array
 from common.config import GaitConfig, ModelConfig, MpcConfig
-from common.pair import from_axis_frame, to_axis_frame, wrap_angle
+from common.filters import low_pass, low_pass_gain
+from common.geometry import wrap_angle
+from common.pair import from_axis_frame, to_axis_frame
 from services.central_mpc.axis_mpc import AxisMpc
 from services.central_mpc.qp import AxisSolution, MpcSolveError
 from services.central_mpc.stop import stop_step
@@ -42,8 +45,6 @@ from services.central_mpc.zmp_reference import (
     support_interval_at,
     zmp_reference,
 )
-
-Array = npt.NDArray[np.float64]
 
 
 @dataclass(frozen=True)
@@ -180,9 +181,9 @@ class CentralMpc:
         before this one), with the CoMs ``measured`` by odometry: the state starts at rest on
         the references, and the drift estimate at the readings' offset from them.
 
-        A restarted MPC process started from the readings instead, and after a minute of
-        walking each robot's odometry has drifted about 2.5 cm its own way: the first
-        command stepped each CoM by its drift, as a stop and resume once did.
+        Starting from the readings would step each CoM by its odometry drift on the first
+        command: after a minute of walking each robot's odometry has drifted about 2.5 cm
+        its own way.
         """
         if self._state is not None:
             raise ValueError("start_from_references() on a controller that has a state")
@@ -210,15 +211,16 @@ class CentralMpc:
                     s.vel = v.copy()
                 continue
             # Innovation minus its slow part (drift): only a sudden change is an error.
-            err = (m - s.pos) - self._bias[i]
+            innovation = m - s.pos
+            err = innovation - self._bias[i]
             if float(np.hypot(*err)) > self.cfg.jump_threshold:
                 s.pos = s.pos + err  # the error enters the state at once (section 8.1.2)
                 self.detected_errors.append((t, i + 1, err.copy()))
                 if self.cfg.reference_offset:
                     self.offsets[i].add(err, t, self.cfg.horizon_s)
             else:
-                a = self.T / (self.cfg.drift_time_constant + self.T)
-                self._bias[i] = self._bias[i] + a * err
+                a = low_pass_gain(self.T, self.cfg.drift_time_constant)
+                self._bias[i] = low_pass(self._bias[i], innovation, a)
         return self._state
 
     # -- tick ----------------------------------------------------------------------------------
@@ -339,7 +341,7 @@ class CentralMpc:
         The measured CoMs (x, y, m, world) at sim time ``t`` (s) go through the state update
         of :meth:`step`: the first becomes the state, later ones feed the drift estimate (or
         a detected jump moves the state). So a walk that follows starts from where the robots
-        stood, as its own prediction. Starting it from a fresh reading instead stepped the
+        stood, as its own prediction: starting it from a fresh reading would step the
         commanded CoMs by that reading's noise (``sim.odometry_noise``, 2 mm per axis) and,
         after a walk, by the odometry drift. ``safe_stop`` marks the commands (a user stop).
         """
