@@ -61,7 +61,7 @@ from common.model import planned_rest_delta_xc
 from common.robot_model import ARM_JOINTS
 from services.simulator import faults as faults_mod
 from services.simulator.feet import FootPose, foot_pose, split_by_side, steps_begun
-from services.simulator.world import PAYLOAD_SIZE, build_model
+from services.simulator.scene import PAYLOAD_SIZE, build_model
 from services.simulator.zmp import (
     Vec2,
     Vec3,
