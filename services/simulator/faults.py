@@ -2,8 +2,8 @@
 
 The wire format is validated by the message types (common.messages.*Cmd); structs built in
 Python skip those checks, so :func:`check` validates the meaning again (robot id, finite
-values, ranges) and raises ValueError with a clear reason. The simulator calls it before
-changing anything, so a rejected fault changes nothing.
+values, ranges) and raises :class:`~common.errors.Rejected` with a clear reason. The simulator
+calls it before changing anything, so a rejected fault changes nothing.
 
 Effects (applied by services.simulator.sim.SimWorld.apply):
 
@@ -21,6 +21,7 @@ from __future__ import annotations
 import math
 
 from common.config import Fault, SimConfig
+from common.errors import Rejected
 from common.messages import DropoutCmd, PayloadCmd, PushCmd, ResetCmd, SlipCmd
 
 FaultCmd = SlipCmd | PushCmd | PayloadCmd | DropoutCmd | ResetCmd
@@ -32,22 +33,22 @@ PAYLOAD_MAX = 2.23
 
 def _finite(name: str, value: object) -> None:
     if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise ValueError(f"{name} must be a finite number, got {value!r}")
+        raise Rejected(f"{name} must be a finite number, got {value!r}")
 
 
 def _robot(value: object) -> None:
     if isinstance(value, bool) or value not in (1, 2):
-        raise ValueError(f"robot must be 1 or 2, got {value!r}")
+        raise Rejected(f"robot must be 1 or 2, got {value!r}")
 
 
 def check(cmd: object, sim: SimConfig) -> None:
-    """Raise ValueError (with the reason) if ``cmd`` is not a fault the simulator can apply."""
+    """Raise Rejected (with the reason) if ``cmd`` is not a fault the simulator can apply."""
     if isinstance(cmd, SlipCmd):
         _robot(cmd.robot)
         _finite("dx", cmd.dx)
         _finite("dy", cmd.dy)
         if math.hypot(cmd.dx, cmd.dy) > sim.slip_max:
-            raise ValueError(
+            raise Rejected(
                 f"slip of {math.hypot(cmd.dx, cmd.dy):.3f} m exceeds sim.slip_max {sim.slip_max} m"
             )
     elif isinstance(cmd, PushCmd):
@@ -56,21 +57,21 @@ def check(cmd: object, sim: SimConfig) -> None:
         _finite("fy", cmd.fy)
         _finite("duration_s", cmd.duration_s)
         if math.hypot(cmd.fx, cmd.fy) > sim.push_max:
-            raise ValueError(f"push force exceeds sim.push_max {sim.push_max} N")
+            raise Rejected(f"push force exceeds sim.push_max {sim.push_max} N")
         if not 0.0 < cmd.duration_s <= 10.0:
-            raise ValueError(f"push duration_s must be in (0, 10] s, got {cmd.duration_s}")
+            raise Rejected(f"push duration_s must be in (0, 10] s, got {cmd.duration_s}")
     elif isinstance(cmd, PayloadCmd):
         _finite("mass", cmd.mass)
         if not 0.0 <= cmd.mass <= PAYLOAD_MAX:
-            raise ValueError(f"payload mass must be in [0, {PAYLOAD_MAX}] kg, got {cmd.mass}")
+            raise Rejected(f"payload mass must be in [0, {PAYLOAD_MAX}] kg, got {cmd.mass}")
     elif isinstance(cmd, DropoutCmd):
         _robot(cmd.robot)
         if isinstance(cmd.ticks, bool) or not isinstance(cmd.ticks, int) or cmd.ticks < 1:
-            raise ValueError(f"dropout ticks must be a positive integer, got {cmd.ticks!r}")
+            raise Rejected(f"dropout ticks must be a positive integer, got {cmd.ticks!r}")
     elif isinstance(cmd, ResetCmd):
         pass
     else:
-        raise ValueError(f"not a simulator fault command: {type(cmd).__name__}")
+        raise Rejected(f"not a simulator fault command: {type(cmd).__name__}")
 
 
 def from_config(fault: Fault) -> FaultCmd:
@@ -83,4 +84,4 @@ def from_config(fault: Fault) -> FaultCmd:
         return PayloadCmd(mass=fault.mass)
     if fault.kind == "dropout":
         return DropoutCmd(robot=fault.robot, ticks=fault.ticks)
-    raise ValueError(f"unknown fault kind {fault.kind!r}")
+    raise Rejected(f"unknown fault kind {fault.kind!r}")

@@ -11,8 +11,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from common.geometry import wrap_angle
 from common.messages import Footstep
-from common.pair import wrap_angle
 
 
 @dataclass(frozen=True)

@@ -1,4 +1,4 @@
-"""Build the MuJoCo world of a scenario: floor, obstacles, two robots, the table and its payload.
+"""Build the MuJoCo scene of a scenario: floor, obstacles, two robots, the table and its payload.
 
 The robot MJCF (common/assets/robot.xml) is attached twice with the prefixes ``r1_`` and
 ``r2_`` under a planar base (slide x, slide y, hinge yaw — world-frame axes, so the base qpos
@@ -23,6 +23,7 @@ import mujoco
 import numpy as np
 
 from common import pair
+from common.arrays import IntArray
 from common.config import Box, Cylinder, Scenario
 from common.robot_model import ARM_JOINTS, HAND_SITES, HANDS, NOMINAL_HAND, ROBOT_XML, servo_gains
 
@@ -42,11 +43,11 @@ def prefix(robot: int) -> str:
 class RobotIndex:
     """Indices of one robot's elements in the compiled world model."""
 
-    base_qpos: np.ndarray
+    base_qpos: IntArray
     """qpos addresses of (x, y, yaw)."""
-    base_dof: np.ndarray
+    base_dof: IntArray
     """dof addresses of (x, y, yaw)."""
-    base_act: np.ndarray
+    base_act: IntArray
     """Actuator ids of the planar motors (x, y, yaw)."""
     arm_qpos: dict[str, int]
     arm_dof: dict[str, int]
@@ -58,7 +59,7 @@ class RobotIndex:
     hand_sites: tuple[int, int]
     feet: tuple[int, int]
     """Mocap ids of the (left, right) feet."""
-    bodies: np.ndarray
+    bodies: IntArray
     """Every body of the robot (torso subtree)."""
     shoulder_force: tuple[int, int]
     """sensor adr of the (left, right) shoulder force sensors."""
@@ -66,7 +67,20 @@ class RobotIndex:
     shoulder_sites: tuple[int, int]
     imu_acc: int
     imu_gyro: int
-    geoms: np.ndarray
+    geoms: IntArray
+
+
+def base_addresses(ri: RobotIndex) -> tuple[int, int, int]:
+    """The qpos address, dof address and actuator id of a robot's base x (y, yaw follow).
+
+    build_model adds x, y, yaw on one body in order, and their motors in order: the three
+    addresses of each kind are consecutive, so the hot path indexes them from the first.
+    """
+    q0, v0, a0 = int(ri.base_qpos[0]), int(ri.base_dof[0]), int(ri.base_act[0])
+    assert list(ri.base_qpos) == [q0, q0 + 1, q0 + 2]
+    assert list(ri.base_dof) == [v0, v0 + 1, v0 + 2]
+    assert list(ri.base_act) == [a0, a0 + 1, a0 + 2]
+    return q0, v0, a0
 
 
 @dataclass(frozen=True)
@@ -78,7 +92,7 @@ class WorldIndex:
     """qpos address of the table's free joint."""
     payload: int
     """Payload body id."""
-    obstacle_geoms: np.ndarray
+    obstacle_geoms: IntArray
 
 
 def _add_obstacles(spec: mujoco.MjSpec, scenario: Scenario) -> None:
@@ -292,3 +306,19 @@ def build_model(scenario: Scenario) -> tuple[mujoco.MjModel, WorldIndex]:
     """Compile the world of ``scenario``; also return the indices the simulator needs."""
     model = build_spec(scenario).compile()
     return model, _index(model)
+
+
+def set_payload_mass(model: mujoco.MjModel, index: WorldIndex, mass: float) -> None:
+    """Put ``mass`` (kg) on the table: the payload cube's mass and inertia, and the compiled
+    subtree masses of its ancestors (MuJoCo's subtree CoM uses them), in place."""
+    m = model
+    b = index.payload
+    delta = mass - float(m.body_mass[b])
+    m.body_mass[b] = mass
+    m.body_inertia[b] = (2.0 / 3.0) * mass * PAYLOAD_SIZE**2
+    body = b
+    while True:
+        m.body_subtreemass[body] += delta
+        if body == 0:
+            break
+        body = int(m.body_parentid[body])

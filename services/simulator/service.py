@@ -12,8 +12,8 @@ and steps the physics to k + 1.
   still for that tick and the reason goes to ``<root>/simulator/error``. Before tick 0 it
   waits for the MPC and both agents to be alive, and with ``--wait-for-plan`` for the
   planner's footsteps, so that a run is the same every time. A robot whose agent's token is
-  gone finishes the step it is in and takes no other (:meth:`SimWorld.end_steps`); once the
-  MPC's is gone the bases come to rest on their references (:meth:`SimWorld.settle_references`).
+  gone finishes the step it is in and takes no other (:meth:`World.end_steps`); once the
+  MPC's is gone the bases come to rest on their references (:meth:`World.settle_references`).
 - **Real time** (``--realtime``): ticks on the wall clock and uses the latest commands; a
   tick whose commands are not all in by its deadline counts as a deadline miss (in the clock
   message and the status). Status also carries the tick latency (sensors published →
@@ -35,8 +35,11 @@ import numpy as np
 
 from common import config as cfg
 from common import messages as m
+from common.errors import Rejected
 from common.runtime import Service
+from services.simulator import faults
 from services.simulator.sim import SimWorld
+from services.simulator.world import World, make_world
 
 PRODUCERS = ("central_mpc", "robot_agent.1", "robot_agent.2")
 FAULTS: dict[str, type[m.Message]] = {
@@ -49,14 +52,15 @@ FAULTS: dict[str, type[m.Message]] = {
 
 
 class SimService:
-    """Wires :class:`SimWorld` to the bus: clocking, command collection, faults."""
+    """Wires a :class:`World` (:func:`make_world`) to the bus: clocking, command collection,
+    faults."""
 
     def __init__(self, svc: Service, realtime: bool, wait_for_plan: bool, viewer: bool) -> None:
         self.svc = svc
-        self.world = SimWorld(svc.scenario)
+        self.world: World = make_world(svc.scenario)
         self.realtime = realtime
         self.wait_for_plan = wait_for_plan
-        self.viewer = self.world.launch_viewer() if viewer else None
+        self.viewer = self._launch_viewer() if viewer else None
         self._cond = threading.Condition()
         self._com: dict[int, m.ComCmd] = {}
         self._arm: dict[int, m.ArmCmd] = {}
@@ -83,11 +87,17 @@ class SimService:
             svc.subscribe(keys.sim_cmd(name), kind, self.on_fault)
         svc.bus.watch_liveliness(keys.alive("*"), self.on_alive)
 
+    def _launch_viewer(self) -> object:
+        """MuJoCo's passive viewer on the world (the cart-table world has one)."""
+        if not isinstance(self.world, SimWorld):
+            raise SystemExit(f"--viewer: no viewer for {type(self.world).__name__}")
+        return self.world.launch_viewer()
+
     # -- inputs (zenoh threads) --------------------------------------------------------------
 
     def _check_robot(self, key: str, robot: int) -> None:
         if f"/robot/{robot}/" not in key:
-            raise ValueError(f"message for robot {robot} on {key}")
+            raise Rejected(f"message for robot {robot} on {key}")
 
     def on_com(self, key: str, cmd: m.ComCmd) -> None:
         self._check_robot(key, cmd.robot)
@@ -112,9 +122,7 @@ class SimService:
             self._cond.notify_all()
 
     def on_fault(self, key: str, fault: m.Message) -> None:
-        from services.simulator import faults
-
-        faults.check(fault, self.svc.scenario.sim)  # ValueError → …/error, nothing changes
+        faults.check(fault, self.svc.scenario.sim)  # Rejected → …/error, nothing changes
         self._faults.put(fault)
         self.svc.log.info("fault queued", key=key)
 
@@ -181,7 +189,7 @@ class SimService:
                 return
             try:
                 self.world.apply(fault)
-            except ValueError as exc:
+            except Rejected as exc:
                 self.svc.reject("fault", m.encode(fault), str(exc))
                 continue
             self.svc.counters[f"fault.{type(fault).__name__}"] += 1
@@ -262,7 +270,7 @@ class SimService:
     ) -> None:
         try:
             self.world.step(com, arm, steps)
-        except ValueError as exc:  # a command the world refuses: hold, say why
+        except Rejected as exc:  # a command the world refuses: hold, say why
             self.svc.reject(
                 self.svc.keys.clock, b"", f"tick {self.world.tick}: {exc}; holding still"
             )

@@ -109,19 +109,6 @@ def inside_polygon(
     return True
 
 
-def foot_corners(x: float, y: float, yaw: float, length: float, width: float) -> list[Vec2]:
-    """The 4 sole corners of a foot centred at (x, y) with heading yaw, m, world.
-
-    Order: front-left, back-left, back-right, front-right (in the foot frame).
-    """
-    c, s = math.cos(yaw), math.sin(yaw)
-    hl, hw = 0.5 * length, 0.5 * width
-    return [
-        (x + c * lx - s * ly, y + s * lx + c * ly)
-        for lx, ly in ((hl, hw), (-hl, hw), (-hl, -hw), (hl, -hw))
-    ]
-
-
 def split_normal_force(
     f_total: float, zmp: Sequence[float], feet_xy: Sequence[Sequence[float]]
 ) -> list[float]:

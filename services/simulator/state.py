@@ -1,0 +1,72 @@
+"""What the simulator keeps of each robot between ticks: its references, fault effects, feet.
+
+Positions in m, angles in rad. A robot's own frame is the world frame shifted by the sum of
+its slips (``slip_offset``): its CoM references and footsteps are in its own frame, its
+feet (``feet``) and MuJoCo's qpos in the world.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from common.arrays import Array
+from common.messages import Footstep
+from services.simulator.feet import FootPose, foot_pose
+
+SIDES = ("left", "right")
+"""The feet, in the order of every per-foot list (footsteps, mocap ids, truth)."""
+
+
+@dataclass
+class RobotState:
+    """Mutable per-robot state of the simulator (targets, fault offsets, feet)."""
+
+    com_ref: Array
+    """CoM x, y to reach at the end of the tick, m (robot's own frame)."""
+    com_vel: Array
+    """CoM velocity at the end of the tick, m/s (robot's own frame)."""
+    com_acc: Array
+    """CoM acceleration at the end of the tick, m/s² (robot's own frame)."""
+    yaw_ref: float
+    """Torso yaw to hold, rad."""
+    arm_targets: dict[str, float]
+    """Arm servo targets q_d, rad, per joint."""
+    steps: dict[str, list[Footstep]]
+    """Footsteps each foot executes, sorted by t_start (robot's own frame)."""
+    rest: dict[str, FootPose]
+    """Where each foot stays when no footstep covers or precedes the time (own frame)."""
+    slip_offset: Array = field(default_factory=lambda: np.zeros(2))
+    """Sum of the slips: the robot's own frame is shifted by it in the world, m."""
+    drift: Array = field(default_factory=lambda: np.zeros(2))
+    """Odometry drift accumulated, m."""
+    push: Array = field(default_factory=lambda: np.zeros(2))
+    """Push force on the torso CoM, N, world (while ``push_ticks`` > 0)."""
+    push_ticks: int = 0
+    """Ticks the push still lasts."""
+    dropout_ticks: int = 0
+    """Ticks the sensors are still silent."""
+    feet: dict[str, FootPose] = field(default_factory=dict)
+    """Each foot at the current tick, m, rad, world."""
+    held: bool = False
+    """Holding still since hold() (cleared by the next CoM command)."""
+    commanded: bool = False
+    """A CoM command was taken since the reset: ``com_ref`` is reported in the sensors."""
+
+
+def feet_in_own_frame(st: RobotState) -> dict[str, FootPose]:
+    """Each foot where it is now, on the ground, in the robot's own frame (slip removed)."""
+    dx, dy = st.slip_offset.tolist()
+    return {side: FootPose(f.x - dx, f.y - dy, 0.0, f.yaw, True) for side, f in st.feet.items()}
+
+
+def feet_at(st: RobotState, t: float) -> dict[str, FootPose]:
+    """Each foot at sim time ``t`` (s), m, rad, world: its footsteps' pose shifted by the
+    slips, with z = 0 (the measurements use the feet's plane pose and contact only)."""
+    dx, dy = st.slip_offset.tolist()
+    feet = {}
+    for side in SIDES:
+        f = foot_pose(st.steps[side], t, st.rest[side], 0.0)
+        feet[side] = FootPose(f.x + dx, f.y + dy, f.z, f.yaw, f.contact)
+    return feet
