@@ -22,17 +22,12 @@ Conventions:
 - Everything is deterministic: the noise of robot i at tick k is drawn from
   ``numpy.random.default_rng([seed, i, k])``, independent of how often sensors() is called.
 
-:class:`SimWorld` is the stepping facade over one module per job: ``commands`` (validation),
-``faults`` (what may be injected), ``drive`` (the substeps: base PD, kinematic feet),
-``sensing`` (the sensor model), ``measure`` (ground truth, the measured ZMP), ``state`` (what
-is kept of each robot between ticks), ``scene`` (the MuJoCo model). The per-substep and
-per-measurement code works on plain Python floats, and the measurements are cached per tick
-(benchmarks/bench_sim.py, docs/benchmarks/bench_sim.md).
+:class:`SimWorld` steps; one module per job does the work: ``commands`` (validation),
+``faults``, ``drive`` (substeps), ``sensing`` (sensor model), ``measure`` (ground truth),
+``state`` (per robot), ``scene`` (the MuJoCo model).
 """
 
 from __future__ import annotations
-
-import math
 
 import mujoco
 import numpy as np
@@ -55,15 +50,20 @@ from common.messages import (
     Truth,
 )
 from common.model import planned_rest_delta_xc
-from common.robot_model import ARM_JOINTS
 from services.simulator import faults as faults_mod
 from services.simulator.commands import check_commands
 from services.simulator.drive import BaseDrive, yaw_inertias
-from services.simulator.feet import FootPose, split_by_side, steps_begun
+from services.simulator.feet import split_by_side, steps_begun
 from services.simulator.measure import Measurements
 from services.simulator.scene import build_model, set_payload_mass
 from services.simulator.sensing import SensorModel
-from services.simulator.state import SIDES, RobotState, feet_at, feet_in_own_frame
+from services.simulator.state import (
+    SIDES,
+    RobotState,
+    feet_at,
+    feet_in_own_frame,
+    start_state,
+)
 
 
 class SimWorld:
@@ -112,32 +112,14 @@ class SimWorld:
         """Back to the scenario's start: the pair at rest at its start, nominal arms, tick 0."""
         sc = self.scenario
         mujoco.mj_resetData(self.model, self.data)
-        center = (sc.world.start.x, sc.world.start.y, sc.world.start.yaw)
-        # The pair starts at rest: feet L apart, CoMs leaning back by the rest Δx_c of the
-        # carried mass, where the MPC holds a standing pair.
+        # The pair starts at rest where the MPC holds a standing pair: CoMs leaning back by
+        # the rest Δx_c of the carried mass.
         lean = planned_rest_delta_xc(sc, self._table_mass + sc.world.payload)
         self._robots: dict[int, RobotState] = {}
         for robot in pair.ROBOTS:
-            fx, fy, yaw = pair.robot_pose(center, sc.model.L, robot)
-            x, y, _ = pair.robot_pose(center, sc.model.L + lean, robot)
-            ri = self.index.robots[robot]
-            self.data.qpos[ri.base_qpos] = (x, y, yaw)
-            c, s = math.cos(yaw), math.sin(yaw)
-            half = 0.5 * sc.gait.foot_separation
-            rest = {
-                "left": FootPose(fx - s * half, fy + c * half, 0.0, yaw, True),
-                "right": FootPose(fx + s * half, fy - c * half, 0.0, yaw, True),
-            }
-            self._robots[robot] = RobotState(
-                com_ref=np.array([x, y]),
-                com_vel=np.zeros(2),
-                com_acc=np.zeros(2),
-                yaw_ref=yaw,
-                arm_targets=dict.fromkeys(ARM_JOINTS, 0.0),
-                steps={"left": [], "right": []},
-                rest=rest,
-                feet=dict(rest),
-            )
+            st = self._robots[robot] = start_state(sc, robot, lean)
+            x, y = st.com_ref.tolist()
+            self.data.qpos[self.index.robots[robot].base_qpos] = (x, y, st.yaw_ref)
         set_payload_mass(self.model, self.index, sc.world.payload)
         self._pending = sorted(sc.world.faults, key=lambda f: f.at_s)
         self._tick = 0

@@ -1,4 +1,5 @@
-"""What the simulator keeps of each robot between ticks: its references, fault effects, feet.
+"""What the simulator keeps of each robot between ticks (references, fault effects, feet),
+and where it starts.
 
 Positions in m, angles in rad. A robot's own frame is the world frame shifted by the sum of
 its slips (``slip_offset``): its CoM references and footsteps are in its own frame, its
@@ -7,12 +8,16 @@ feet (``feet``) and MuJoCo's qpos in the world.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from common import pair
 from common.arrays import Array
+from common.config import Scenario
 from common.messages import Footstep
+from common.robot_model import ARM_JOINTS
 from services.simulator.feet import FootPose, foot_pose
 
 SIDES = ("left", "right")
@@ -53,6 +58,32 @@ class RobotState:
     """Holding still since hold() (cleared by the next CoM command)."""
     commanded: bool = False
     """A CoM command was taken since the reset: ``com_ref`` is reported in the sensors."""
+
+
+def start_state(scenario: Scenario, robot: int, lean: float) -> RobotState:
+    """Robot ``robot`` at rest at the scenario's start: its feet ``model.L`` from its
+    partner's (``gait.foot_separation`` apart), its CoM reference ``lean`` (m) further back,
+    nominal arms, no footsteps."""
+    sc = scenario
+    center = (sc.world.start.x, sc.world.start.y, sc.world.start.yaw)
+    fx, fy, yaw = pair.robot_pose(center, sc.model.L, robot)
+    x, y, _ = pair.robot_pose(center, sc.model.L + lean, robot)
+    c, s = math.cos(yaw), math.sin(yaw)
+    half = 0.5 * sc.gait.foot_separation
+    rest = {
+        "left": FootPose(fx - s * half, fy + c * half, 0.0, yaw, True),
+        "right": FootPose(fx + s * half, fy - c * half, 0.0, yaw, True),
+    }
+    return RobotState(
+        com_ref=np.array([x, y]),
+        com_vel=np.zeros(2),
+        com_acc=np.zeros(2),
+        yaw_ref=yaw,
+        arm_targets=dict.fromkeys(ARM_JOINTS, 0.0),
+        steps={"left": [], "right": []},
+        rest=rest,
+        feet=dict(rest),
+    )
 
 
 def feet_in_own_frame(st: RobotState) -> dict[str, FootPose]:
