@@ -6,6 +6,7 @@ import msgspec
 import numpy as np
 import pytest
 
+from common.errors import Rejected
 from common.messages import (
     DecodeError,
     DropoutCmd,
@@ -115,7 +116,7 @@ def test_reset_returns_to_the_start_bitwise():
 def test_bad_fault_is_rejected_and_changes_nothing(fault, reason):
     world = _settled()
     before = encode(world.truth())
-    with pytest.raises(ValueError, match=reason):
+    with pytest.raises(Rejected, match=reason):
         world.apply(fault)
     assert encode(world.truth()) == before
     world.hold()
@@ -140,12 +141,12 @@ def test_bad_step_command_is_rejected_and_changes_nothing():
     before = encode(world.truth())
     poses = start_poses(world)
     bad = com_cmd(world, 1, *poses[1])
-    with pytest.raises(ValueError, match="unknown robot"):
+    with pytest.raises(Rejected, match="unknown robot"):
         world.step({3: bad})
-    with pytest.raises(ValueError, match="carries robot 1"):
+    with pytest.raises(Rejected, match="carries robot 1"):
         world.step({2: bad})
     nan = msgspec.structs.replace(bad, com=[math.nan, 0.0])
-    with pytest.raises(ValueError, match="non-finite"):
+    with pytest.raises(Rejected, match="non-finite"):
         world.step({1: nan})
     assert world.tick == 30
     assert encode(world.truth()) == before

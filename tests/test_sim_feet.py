@@ -28,7 +28,7 @@ def _walk(world, poses, ticks: int) -> list[Footstep]:
 
 
 def test_an_empty_footstep_list_leaves_the_feet_where_they_are():
-    """A restarted agent publishes no steps: its feet went back to the run's start."""
+    """A restarted agent publishes no steps: its feet stay where they are, not at the start."""
     world = default_world()
     poses = start_poses(world)
     _walk(world, poses, 150)  # 2.5 s: steps landed 3-4 cm ahead

@@ -139,8 +139,8 @@ def test_the_sensors_report_the_com_reference_the_base_holds_once_commanded():
 
 
 def test_settled_bases_rest_on_the_reference_their_sensors_report():
-    """The MPC gone mid-step: its last command carries velocity and acceleration. Re-applied,
-    it held the base 7.5 mm past the reported reference; settled, the base rests on it."""
+    """The MPC gone mid-step: its last command carries velocity and acceleration; settled,
+    the base rests on the reference its sensors report (to within 1 mm)."""
     world = default_world()
     poses = start_poses(world)
     x, y, yaw = poses[1]
