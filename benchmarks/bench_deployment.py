@@ -5,7 +5,7 @@
 - **deployment**: ``tandem up`` on the default scenario (router + recorder + planner + MPC +
   two agents + simulator, each its own process, the recorder writing MCAP) — the rate is
   measured from ``sim/truth`` ticks seen by a subscriber, between the first tick and tick N.
-- **in-process**: :class:`services.launcher.composition.Composition` — the same world,
+- **in-process**: :class:`common.loop.Composition` — the same world,
   agents, MPC and planner called in one process, same scenario, same N ticks.
 
 The two are run in ``--rounds`` alternating rounds (default 3) and the medians are
@@ -34,8 +34,8 @@ from benchmarks.machine import machine_summary
 from common import config as cfg
 from common import messages as m
 from common.bus import Bus, BusConfig
+from common.loop import Composition
 from common.net import free_port
-from services.launcher.composition import Composition
 
 
 def in_process(scenario: cfg.Scenario, ticks: int) -> float:

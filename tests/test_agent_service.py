@@ -16,6 +16,7 @@ import pytest
 from common import messages as m
 from common.bus import BusConfig
 from common.config import load_scenario
+from common.errors import Rejected
 from common.runtime import Service
 from services.robot_agent.service import AgentService
 from services.simulator.sim import SimWorld
@@ -106,3 +107,10 @@ def test_the_mpc_gone_after_it_was_up_stops_the_pair_also_across_a_simulator_res
     assert agent.agent.step(world.sensors(1), None).state.stop_requested == "central MPC gone"
     agent.on_mpc_alive("alive/central_mpc", True)
     assert agent.agent.step(world.sensors(1), None).state.stop_requested == ""
+
+
+def test_a_state_of_another_robot_on_the_partners_key_is_rejected(agent: AgentService) -> None:
+    state = msgspec.structs.replace(_partner_state(3), robot=1)
+    with pytest.raises(Rejected, match="state of robot 1"):
+        agent.on_partner("robot/2/state", state)
+    assert agent._partner_for(4) is None

@@ -1,7 +1,7 @@
 """Closed-loop acceptance (issues 6 and 7) with the real MuJoCo world, via the Composition.
 
 The Composition runs the agents, the MPC, the planner and the simulator in one process, in
-the same order and with the same data as the deployment (services/launcher/composition.py),
+the same order and with the same data as the deployment (common/loop.py),
 so these are the deployment's figures without the bus.
 
 Tolerances (why):
@@ -23,8 +23,8 @@ import numpy as np
 import pytest
 
 from common.config import SCENARIO_DIR, Scenario, load_scenario
+from common.loop import Composition, TickRecord
 from common.messages import PayloadCmd, SlipCmd
-from services.launcher.composition import Composition, TickRecord
 from services.robot_agent.kinematics import se2, se2_inv, se2_params
 
 

@@ -19,7 +19,7 @@ import pytest
 
 from common import config as cfg
 from common import messages as m
-from services.launcher.composition import Composition
+from common.loop import Composition
 from services.recorder.analysis import RunReport, analyse
 from services.recorder.reading import iter_run
 from tests.conftest import ROOT, wait_for
@@ -130,7 +130,7 @@ def test_same_scenario_twice_gives_identical_truth(default_run, tmp_path: Path) 
 def test_the_deployment_runs_exactly_the_in_process_composition(default_run) -> None:
     """Same controllers, same order, same data: the bus changes nothing, tick for tick.
 
-    The composition (services/launcher/composition.py) is what the closed-loop tests and the
+    The composition (common/loop.py) is what the closed-loop tests and the
     deployment benchmark's peer run; this pins that they stand for the deployment. It also
     covers the start the composition shares with it: the plan takes effect
     ``fsm.plan_apply_delay`` after its stamp and the MPC stands until then.

@@ -1,9 +1,11 @@
-"""The MPC service's lockstep input rule: tick k solves on the states and footsteps of k − 1.
+"""The MPC service's wiring: its lockstep inputs (tick k solves on the states and footsteps
+of k − 1), its reports and its parameter changes.
 
 The MPC runs one tick behind the agents, so its solve overlaps theirs. It must take exactly
 tick k − 1 even when a quicker agent's tick-k state is already in, or a run would depend on
 process timing. These tests drive a real :class:`MpcService` (a real session on a real
-router) through its input handlers.
+router) through its input handlers; the safety policy it wires is tested without a router
+in test_mpc_supervisor.py.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ import pytest
 from common import messages as m
 from common.bus import BusConfig
 from common.config import load_scenario
+from common.errors import Rejected
 from common.runtime import Service
 from services.central_mpc.service import MpcService
 from tests.conftest import BusEnv
@@ -56,7 +59,7 @@ def _deliver(mpc: MpcService, robot: int, *ticks: int, footsteps: bool = True) -
 
 def _handled(mpc: MpcService, tick: int, sensing: tuple[bool, bool] = (True, True)) -> None:
     """As the control loop leaves it after tick ``tick``."""
-    mpc._last_done = tick
+    mpc.lockstep.handled(tick)
     mpc._sensing_done = list(sensing)
 
 
@@ -115,27 +118,6 @@ def test_real_time_solves_on_the_latest_states(mpc: MpcService) -> None:
     assert {s.header.tick for s in states.values()} == {5}
 
 
-def _states_asking(stop: str, tick: int = 4) -> dict[int, m.RobotState]:
-    states = {}
-    for robot in (1, 2):
-        state = msgspec.structs.replace(
-            sample(m.RobotState), header=_header(tick, f"robot_agent.{robot}"), robot=robot
-        )
-        states[robot] = msgspec.structs.replace(state, stop_requested=stop if robot == 2 else "")
-    return states
-
-
-def test_a_user_stop_in_either_state_holds_and_its_end_resumes(mpc: MpcService) -> None:
-    steps = list(sample(m.Footsteps).steps)
-    footsteps = {1: steps, 2: steps}
-    alive = {1: True, 2: True}
-    mpc.control(5 / 60, 5, _states_asking("stop command: test"), footsteps, alive)
-    assert mpc._held is not None and all(c.safe_stop for c in mpc._held)
-    assert mpc.svc.counters["errors"] == 0  # a user stop is no error
-    mpc.control(6 / 60, 6, _states_asking("", tick=5), footsteps, alive)
-    assert mpc._held is None  # solving again
-
-
 def _standing(tick: int, com2_shift: float = 0.0, stop: str = "") -> dict[int, m.RobotState]:
     """Both robots standing L apart along x (robot 2's reading shifted by ``com2_shift``, m),
     their bases holding no CoM reference yet (a run's start)."""
@@ -163,49 +145,39 @@ def _standing_footsteps() -> dict[int, list[m.Footstep]]:
     }
 
 
+def test_a_stale_robot_is_reported_once_on_its_state_key_and_a_user_stop_not_at_all(
+    mpc: MpcService,
+) -> None:
+    """The supervisor's policy itself is tested in test_mpc_supervisor.py; here its
+    report reaches ``…/error`` on the culprit's key, once per episode."""
+    footsteps, alive = _standing_footsteps(), {1: True, 2: True}
+    mpc.control(5 / 60, 5, _standing(4), footsteps, alive)
+    for tick in (6, 7):
+        mpc.control(
+            tick / 60, tick, _standing(tick - 1, stop="stop command: test"), footsteps, alive
+        )
+    assert mpc.svc.counters["errors"] == 0  # a user stop is no error
+    for tick in range(10, 15):
+        states = _standing(tick - 1)
+        states[2] = _standing(4)[2]  # robot 2 silent since tick 4
+        out = mpc.control(tick / 60, tick, states, footsteps, alive)
+        assert out.stop is not None and out.stop.kind == "stale"
+    assert mpc.svc.counters["errors"] == 1
+    assert mpc.svc.last_error.startswith(f"{mpc.svc.keys.state(2)}: safe stop: robot 2 silent")
+    assert mpc.svc.counters["safe_stop_ticks"] == 7
+
+
 def _record_published(mpc: MpcService) -> list[tuple]:
     """The commands the service publishes from now on, one tuple per tick (still published)."""
     published: list[tuple] = []
-    publish = mpc._publish
+    publish = mpc._put_commands
 
     def record(stamp: float, tick: int, commands: tuple) -> None:
         published.append(commands)
         publish(stamp, tick, commands)
 
-    mpc._publish = record  # type: ignore[method-assign]
+    mpc._put_commands = record  # type: ignore[method-assign]
     return published
-
-
-@pytest.mark.parametrize("hold", ["user stop", "robot 2 silent"])
-def test_a_resume_continues_from_where_the_pair_was_held_not_from_the_odometry(
-    mpc: MpcService, hold: str
-) -> None:
-    """Each robot's odometry drifts its own way while walking (cm per minute): a resume
-    that started from the readings stepped the commanded CoMs by that drift."""
-
-    def holding(tick: int, shift: float = 0.0) -> dict[int, m.RobotState]:
-        if hold == "user stop":
-            return _standing(tick - 1, shift, "stop command: test")
-        states = _standing(tick - 1, shift)  # robot 2's newest state is from tick 1
-        states[2] = msgspec.structs.replace(states[2], header=_header(1, "robot_agent.2"))
-        return states
-
-    footsteps, alive = _standing_footsteps(), {1: True, 2: True}
-    published = _record_published(mpc)
-    mpc.control(5 / 60, 5, _standing(4), footsteps, alive)
-    mpc.control(6 / 60, 6, holding(6), footsteps, alive)
-    held = [c.com.copy() for c in published[-1]]
-    assert all(c.safe_stop for c in published[-1])
-    drift = 0.008  # below mpc.jump_threshold: odometry drift, not a slip
-    for tick in (7, 8):
-        mpc.control(tick / 60, tick, holding(tick, drift), footsteps, alive)
-        # coming to rest (mpc.stop_rate) where it was, not following the 8 mm of drift
-        np.testing.assert_allclose([c.com for c in published[-1]], held, atol=5e-4)
-    mpc.control(9 / 60, 9, _standing(8, drift), footsteps, alive)
-    resumed = published[-1]
-    assert not any(c.safe_stop for c in resumed)
-    for cmd, point in zip(resumed, held, strict=True):
-        assert np.linalg.norm(cmd.com - point) < 1e-3, (cmd.com, point)
 
 
 def test_a_parameter_change_mid_walk_continues_from_the_same_state(mpc: MpcService) -> None:
@@ -220,22 +192,8 @@ def test_a_parameter_change_mid_walk_continues_from_the_same_state(mpc: MpcServi
         assert np.linalg.norm(cmd.com - point) < 1e-3, (cmd.com, point)
 
 
-def test_a_restarted_mpc_continues_from_the_references_the_robots_hold_not_the_odometry(
-    mpc: MpcService,
-) -> None:
-    """The fixture's MPC is fresh, as a process restarted mid-run. After a minute of walking
-    each robot's odometry has drifted ≈ 2.5 cm its own way from the references its base
-    holds (the last commands of the MPC before)."""
-    footsteps, alive = _standing_footsteps(), {1: True, 2: True}
-    published = _record_published(mpc)
-    L = load_scenario().model.L
-    held = {1: [0.0, 0.0], 2: [L, 0.0]}
-    drift = {1: 0.025, 2: -0.02}
-    for tick in (5, 6, 7):
-        states = _standing(tick - 1)
-        for robot, state in states.items():
-            reading = [held[robot][0] + drift[robot], 0.0, 0.0]
-            states[robot] = msgspec.structs.replace(state, com=reading, com_reference=held[robot])
-        mpc.control(tick / 60, tick, states, footsteps, alive)
-        for cmd in published[-1]:
-            assert np.linalg.norm(cmd.com - held[cmd.robot]) < 1e-3, (cmd.robot, cmd.com)
+def test_a_state_on_another_robots_key_is_rejected(mpc: MpcService) -> None:
+    state = msgspec.structs.replace(sample(m.RobotState), header=_header(3), robot=2)
+    with pytest.raises(Rejected, match="state of robot 2"):
+        mpc.on_state(mpc.svc.keys.state(1), state)
+    assert mpc._states[1].newest() is None and mpc._states[2].newest() is None

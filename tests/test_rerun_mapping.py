@@ -18,8 +18,8 @@ import pytest
 from common import config as cfg
 from common import messages as m
 from common.keys import Keys
+from common.loop import Composition, TickRecord
 from common.rerun_mapping import RerunMapper
-from services.launcher.composition import Composition, TickRecord
 from services.recorder.rerun_sink import RerunTarget, open_stream
 from tests.rrd import Entity, read_rrd
 

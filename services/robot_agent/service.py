@@ -10,14 +10,15 @@ this order on one session, ``…/footsteps`` (when they changed, or
 Receivers keep the latest footsteps; since they come first on the session, the simulator and
 the MPC have tick k's footsteps when its arm command or state arrives.
 
-Determinism in lockstep: tick k uses the partner's state of tick k − 1 — never a later one,
-even if the partner was quicker — waiting for it up to ``sim.lockstep_timeout_s / 2`` while
-the partner's liveliness token is up (if its sensors were not sent at k − 1, its newest state
-from before k). In real time (the clock says so) it takes the partner's latest state and never
-waits. A partner whose token is gone, or who stays silent, is treated as absent: the agent
-stops walking with both feet down (:mod:`services.robot_agent.schedule`), holds its arms and
-says why in its state's ``reason``. The central MPC's token gone (after it was up) stops the
-pair as a user stop does, until the token is back (:meth:`RobotAgent.central_mpc_gone`).
+Determinism in lockstep (:mod:`common.lockstep`, a peer receiver): tick k uses the
+partner's state of tick k − 1 — never a later one, even if the partner was quicker — waiting
+for it up to ``sim.lockstep_timeout_s / 2`` while the partner's liveliness token is up (if its
+sensors were not sent at k − 1, its newest state from before k). In real time (the clock says
+so) it takes the partner's latest state and never waits. A partner whose token is gone, or
+who stays silent, is treated as absent: the agent stops walking with both feet down
+(:mod:`services.robot_agent.schedule`), holds its arms and says why in its state's
+``reason``. The central MPC's token gone (after it was up) stops the pair as a user stop
+does, until the token is back (:meth:`RobotAgent.central_mpc_gone`).
 ``<root>/cmd/stop`` and ``…/resume`` stop and resume walking, both agents on the same tick
 (``RobotState.stop_requested``, :meth:`RobotAgent.step`).
 """
@@ -29,7 +30,9 @@ import threading
 from pathlib import Path
 
 from common import config as cfg
+from common import lockstep
 from common import messages as m
+from common.errors import Rejected
 from common.runtime import Service
 from common.ticks import ByTick
 from services.robot_agent.agent import RobotAgent
@@ -49,7 +52,7 @@ class AgentService:
         """The partner's recent states by tick, of its current run (lockstep reads tick k − 1
         exactly; real time the newest)."""
         self._partner_alive = False
-        self._last_done = -1
+        self.lockstep = lockstep.Lockstep(own_first=False)
         self._done_msg: m.Sensors | None = None
         self._reason = ""
         keys = svc.keys
@@ -80,14 +83,14 @@ class AgentService:
 
     def on_sensors(self, _key: str, sensors: m.Sensors) -> None:
         if sensors.robot != self.robot:
-            raise ValueError(f"sensors of robot {sensors.robot} on robot {self.robot}'s key")
+            raise Rejected(f"sensors of robot {sensors.robot} on robot {self.robot}'s key")
         with self._cond:
             self._sensors = sensors
             self._cond.notify_all()
 
     def on_partner(self, _key: str, state: m.RobotState) -> None:
         if state.robot != self.partner:
-            raise ValueError(f"state of robot {state.robot} on robot {self.partner}'s key")
+            raise Rejected(f"state of robot {state.robot} on robot {self.partner}'s key")
         with self._cond:
             self._partner_states.add(state.header.tick, state)
             self._cond.notify_all()
@@ -111,7 +114,9 @@ class AgentService:
         self.svc.log.info("central MPC liveliness", alive=alive)
 
     def on_plan(self, _key: str, plan: m.PlannerFootsteps) -> None:
-        mine = next(r for r in plan.robots if r.robot == self.robot)
+        mine = next((r for r in plan.robots if r.robot == self.robot), None)
+        if mine is None:
+            raise Rejected(f"a plan without footsteps for robot {self.robot}")
         with self._cond:
             self.agent.receive_plan(mine.steps, plan.header.stamp)
         self.svc.log.info("footsteps received", steps=len(mine.steps), stamp=plan.header.stamp)
@@ -141,21 +146,19 @@ class AgentService:
             self.agent.receive_plan(*pending)
 
     def _partner_ready(self, tick: int) -> bool:
-        """Partner's state of tick − 1 is in, or none will come (gone, or its sensors dropped)."""
-        if self._realtime:
-            return True  # real time: the partner's latest state, never a wait
-        if not self._partner_alive or tick == 0 or not self._partner_sensing.get(tick - 1, True):
-            return True
-        return tick - 1 in self._partner_states
+        """Partner's state of tick − 1 is in, or none will come (gone, or its sensors
+        dropped); real time never waits."""
+        basis = self.lockstep.basis(tick, realtime=self._realtime)
+        coming = self._partner_alive and self._partner_sensing.get(tick - 1, True)
+        return lockstep.arrived(self._partner_states, basis, coming=coming)
 
     def _partner_for(self, tick: int) -> m.RobotState | None:
         """The partner state tick ``tick`` uses: lockstep, the newest from before ``tick``
-        (k − 1 once :meth:`_partner_ready`); real time, the latest."""
+        (k − 1 once :meth:`_partner_ready`); real time, the latest; None while it is gone."""
         if not self._partner_alive:
             return None
-        if self._realtime:
-            return self._partner_states.newest()
-        return self._partner_states.at_or_before(tick - 1)
+        basis = self.lockstep.basis(tick, realtime=self._realtime)
+        return lockstep.read(self._partner_states, basis)
 
     def run(self) -> None:
         timeout = self.svc.scenario.sim.lockstep_timeout_s / 2
@@ -169,11 +172,11 @@ class AgentService:
                 sensors = self._sensors
                 assert sensors is not None
                 tick = sensors.header.tick
-                if tick < self._last_done:  # the simulator was reset
+                if tick < self.lockstep.last:  # the simulator was reset
                     self.restart_agent(tick)
                 self._cond.wait_for(lambda t=tick: self._partner_ready(t), timeout)
                 partner = self._partner_for(tick)
-                self._last_done = tick
+                self.lockstep.handled(tick)
                 self._done_msg = sensors
                 out = self.agent.step(sensors, partner)
             stamp = sensors.header.stamp
