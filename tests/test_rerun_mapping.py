@@ -18,7 +18,7 @@ import pytest
 from common import config as cfg
 from common import messages as m
 from common.keys import Keys
-from services.launcher.composition import Composition, TickRecord
+from common.loop import Composition, TickRecord
 from services.recorder.rerun_mapping import RerunMapper
 from services.recorder.rerun_sink import RerunTarget, open_stream
 from tests.rrd import Entity, read_rrd
