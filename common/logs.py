@@ -10,7 +10,10 @@ import threading
 import time
 from typing import TextIO
 
-_LOCK = threading.Lock()
+_LOCK = threading.RLock()
+"""One line at a time from every thread. Reentrant: a signal handler runs on the main thread
+between two bytecodes, possibly while that thread is inside :meth:`Logger.log`, and a handler
+that logs must not wait for a lock its own thread holds."""
 _LEVELS = {"debug": 10, "info": 20, "warning": 30, "error": 40}
 
 

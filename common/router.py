@@ -51,7 +51,10 @@ def run(args: argparse.Namespace) -> int:
         signal.signal(sig, lambda *_: stop.set())
     session = zenoh.open(router_config(listen, args.config))
     log.info("router up", listen=",".join(listen), zid=str(session.zid()))
-    stop.wait()
+    # A bounded wait: the kernel may deliver the signal to one of zenoh's threads, and Python
+    # runs the handler only when the main thread next runs bytecode.
+    while not stop.wait(0.2):
+        pass
     session.close()
     log.info("router stopped")
     return 0

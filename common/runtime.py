@@ -86,6 +86,8 @@ class Service:
         self._error_pub = self.bus.publisher(self.keys.error(name), m.Error)
         self._inflight = 0
         self._inflight_done = threading.Condition()
+        self._signal_reason = ""
+        """Why a signal stopped the service ("" if none did)."""
 
     # -- lifecycle ---------------------------------------------------------------------------
 
@@ -94,7 +96,7 @@ class Service:
         # Handlers first: once the token is up, anyone may ask us to stop.
         if threading.current_thread() is threading.main_thread():
             for sig in (signal.SIGINT, signal.SIGTERM):
-                signal.signal(sig, lambda signum, _frame: self.request_stop(f"signal {signum}"))
+                signal.signal(sig, self._on_signal)
         self.queryable(self.keys.status(self.name), self._on_status)
         self.queryable(self.keys.params(self.name), self._on_params_get)
         self.subscribe(self.keys.params(self.name), m.ParamSet, self._on_params_set)
@@ -106,6 +108,14 @@ class Service:
     def running(self) -> bool:
         return not self.stop_event.is_set()
 
+    def _on_signal(self, signum: int, _frame: object) -> None:
+        """SIGINT or SIGTERM: stop. It only sets the stop event (no lock, no I/O), since it
+        interrupts the main thread wherever it is; :meth:`close` logs the reason."""
+        if not self.stop_event.is_set():
+            self._signal_reason = f"signal {signum}"
+            self.state = "stopping"
+            self.stop_event.set()
+
     def request_stop(self, reason: str) -> None:
         if not self.stop_event.is_set():
             self.log.info("stopping", reason=reason)
@@ -113,11 +123,21 @@ class Service:
             self.stop_event.set()
 
     def wait(self, timeout: float | None = None) -> bool:
-        """Block until a stop is requested (or timeout); True if stopping."""
-        return self.stop_event.wait(timeout)
+        """Block until a stop is requested (or ``timeout`` s); True if stopping.
+
+        Waits in slices of 0.2 s: the kernel may deliver SIGINT/SIGTERM to one of zenoh's
+        threads, and Python runs the handler only when the main thread runs bytecode again.
+        """
+        deadline = None if timeout is None else time.monotonic() + timeout
+        while True:
+            left = 0.2 if deadline is None else min(0.2, deadline - time.monotonic())
+            if left <= 0.0 or self.stop_event.wait(left):
+                return self.stop_event.is_set()
 
     def close(self) -> None:
         """Finish in-flight handlers, then undeclare everything and close the session."""
+        if self._signal_reason:
+            self.log.info("stopping", reason=self._signal_reason)
         self.stop_event.set()
         with self._inflight_done:
             self._inflight_done.wait_for(lambda: self._inflight == 0, timeout=5.0)

@@ -15,8 +15,8 @@ from tests.deployment import Launched
 def test_ctrl_c_stops_every_service_cleanly_even_when_started_as_a_background_job(
     tmp_path: Path,
 ) -> None:
-    """A background job of a script starts with SIGINT ignored. The launcher used to keep it
-    ignored (Python does, unless told): Ctrl-C, or the tests' SIGINT, did nothing at all."""
+    """A background job of a script starts with SIGINT ignored, and Python keeps an inherited
+    SIG_IGN: the launcher sets its own SIGINT handler, so Ctrl-C still stops the run."""
     run = Launched(tmp_path, ["--no-goal"], prefix="ctrlc", sigint_ignored=True)
     try:
         _wait_up(run)
@@ -35,10 +35,15 @@ def test_ctrl_c_stops_every_service_cleanly_even_when_started_as_a_background_jo
 
 def test_no_service_outlives_a_killed_launcher_and_the_record_is_whole(tmp_path: Path) -> None:
     """``kill -9`` of the launcher: each service gets SIGTERM from the kernel and stops as on
-    Ctrl-C. They used to run on, ticking, with nothing left to stop them."""
-    run = Launched(tmp_path, ["--no-goal"], prefix="orphan")
+    Ctrl-C, so none ticks on with nothing left to stop it."""
+    run = Launched(tmp_path, ["--no-goal", "--progress-every", "0.2"], prefix="orphan")
     try:
         _wait_up(run)
+        wait_for(  # the run has ticked, so the record has something to hold
+            lambda: re.search(r"tick [1-9]", run.log()) is not None,
+            timeout=60,
+            what="the first ticks",
+        )
         pids = [int(p) for p in re.findall(r" is up \(pid (\d+)\)", run.log())]
         assert len(pids) == 6, run.log()[-3000:]
         run.proc.kill()

@@ -28,3 +28,26 @@ def test_logging_into_a_pipe_whose_reader_is_gone_does_not_raise() -> None:
     log.info("service stopped")
     with contextlib.suppress(BrokenPipeError):  # what is still buffered cannot go anywhere
         stream.close()
+
+
+def test_a_log_call_nested_in_a_log_call_on_the_same_thread_does_not_deadlock() -> None:
+    """A signal handler that logs can interrupt its own thread inside Logger.log."""
+    import threading
+
+    lines: list[str] = []
+
+    class Reentrant(io.StringIO):
+        def write(self, text: str) -> int:
+            if not lines:  # the "signal handler": log again while this write holds the lock
+                lines.append("outer")
+                inner.info("stopping", reason="signal 15")
+            lines.append(text)
+            return len(text)
+
+    inner = Logger("nested", Reentrant())
+    done = threading.Event()
+    worker = threading.Thread(target=lambda: (inner.info("tick"), done.set()), daemon=True)
+    worker.start()
+    assert done.wait(5.0), "a nested log call deadlocked"
+    assert any("msg=stopping" in text for text in lines)
+    assert any("msg=tick" in text for text in lines)
