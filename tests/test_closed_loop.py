@@ -23,10 +23,9 @@ import numpy as np
 import pytest
 
 from common.config import SCENARIO_DIR, Scenario, load_scenario
-from common.geometry import wrap_angle
+from common.geometry import se2, se2_inv, se2_params, wrap_angle
 from common.loop import Composition, TickRecord
 from common.messages import PayloadCmd, SlipCmd
-from services.robot_agent.kinematics import se2, se2_inv, se2_params
 
 
 def _goal_error(scenario: Scenario, table: list[float]) -> tuple[float, float]:

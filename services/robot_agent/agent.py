@@ -36,6 +36,7 @@ import numpy as np
 from common.arrays import Array
 from common.config import Scenario
 from common.filters import low_pass, low_pass_gain
+from common.geometry import relative_pose
 from common.messages import (
     ArmCmd,
     Footstep,
@@ -56,7 +57,6 @@ from services.robot_agent.kinematics import (
     hand_errors,
     hands_midpoint,
     object_pose,
-    relative_pose,
     rotation_angle,
     rp_error,
 )

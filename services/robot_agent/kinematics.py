@@ -18,6 +18,7 @@ import numpy as np
 import pinocchio as pin
 
 from common.arrays import Array
+from common.geometry import torso_offset_in_object_frame
 
 ROBOT_MJCF = Path(__file__).resolve().parents[2] / "common" / "assets" / "robot.xml"
 
@@ -193,25 +194,6 @@ def rotation_angle(R: Array) -> float:
 # -- eq. 21-22: object pose and relative pose through the table ------------------------------
 
 
-def se2(x: float, y: float, yaw: float) -> Array:
-    """Planar homogeneous transform (3×3)."""
-    c, s = math.cos(yaw), math.sin(yaw)
-    return np.array([[c, -s, x], [s, c, y], [0.0, 0.0, 1.0]])
-
-
-def se2_params(T: Array) -> tuple[float, float, float]:
-    """(x, y, yaw) of a planar transform."""
-    return float(T[0, 2]), float(T[1, 2]), math.atan2(T[1, 0], T[0, 0])
-
-
-def se2_inv(T: Array) -> Array:
-    R, t = T[:2, :2], T[:2, 2]
-    out = np.eye(3)
-    out[:2, :2] = R.T
-    out[:2, 2] = -R.T @ t
-    return out
-
-
 @dataclass(frozen=True)
 class GripGeometry:
     """Where the hands hold the rigid table: the grip points of one robot are on the table
@@ -244,13 +226,6 @@ def object_pose(T_hl: pin.SE3, T_hr: pin.SE3, grip: GripGeometry) -> tuple[float
     return float(centre[0]), float(centre[1]), yaw
 
 
-def relative_pose(
-    object_in_self: tuple[float, float, float], object_in_partner: tuple[float, float, float]
-) -> tuple[float, float, float]:
-    """T_{partner}^{self} = T_ob^{self} (T_ob^{partner})⁻¹ (eq. 22): partner torso in own frame."""
-    return se2_params(se2(*object_in_self) @ se2_inv(se2(*object_in_partner)))
-
-
 def rp_error(
     robot: int,
     object_in_self: tuple[float, float, float],
@@ -262,8 +237,8 @@ def rp_error(
     Both torsos are placed in the object frame (x = carrying axis, robot 1 → robot 2), so
     both agents compute the same value from the same two poses (no frame-dependent sign).
     """
-    p_self = se2_inv(se2(*object_in_self))[:2, 2]
-    p_partner = se2_inv(se2(*object_in_partner))[:2, 2]
-    p1, p2 = (p_self, p_partner) if robot == 1 else (p_partner, p_self)
-    d = p2 - p1
-    return float(d[0] - L), float(d[1])
+    pair = (
+        (object_in_self, object_in_partner) if robot == 1 else (object_in_partner, object_in_self)
+    )
+    along, lateral = torso_offset_in_object_frame(*pair)
+    return along - L, lateral
