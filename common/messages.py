@@ -166,6 +166,9 @@ class Sensors(Message, kw_only=True):
     com_reference: Vec2 | None = None
     """The CoM reference the base is holding: x, y of the last ``com_cmd`` it took, m, world
     (the setpoint a position-controlled robot reports back); None before the first one."""
+    rest_delta_xc: Float | None = None
+    """``ComCmd.rest_delta_xc`` of the last ``com_cmd`` the base took, m (what the robot's
+    controller received from the central MPC); None before the first one."""
 
 
 class RobotTruth(Message, kw_only=True):
@@ -303,6 +306,10 @@ class ComCmd(Message, kw_only=True):
     """Torso heading to hold, rad."""
     safe_stop: bool = False
     """True while the MPC holds the CoM because an input is stale or lost."""
+    rest_delta_xc: Float | None = None
+    """Δx_c* the MPC plans for the pair at rest with the mass its model carries, m (eqs.
+    10-14 at rest, clipped by eq. 20): the separation beyond L the agents' RP_err is
+    measured against."""
 
 
 class MpcPlan(Message, kw_only=True):

@@ -29,6 +29,7 @@ def sensors(robot, tick, arm, odom):
         imu_gyro=[0.0, 0.0, 0.0],
         odometry=list(odom),
         foot_forces={"left": 25.0, "right": 25.0},
+        rest_delta_xc=0.0,  # the MPC's plan for a table the hands do not feel: lean 0
     )
 
 

@@ -7,6 +7,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from common.geometry import relative_pose, se2, se2_inv, se2_params
 from common.pair import robot_pose
 from common.robot_model import ROBOT_XML
 from services.robot_agent.kinematics import (
@@ -15,12 +16,8 @@ from services.robot_agent.kinematics import (
     hand_errors,
     hands_midpoint,
     object_pose,
-    relative_pose,
     rotation_angle,
     rp_error,
-    se2,
-    se2_inv,
-    se2_params,
 )
 
 TABLE = 0.6

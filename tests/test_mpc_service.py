@@ -128,7 +128,12 @@ def _standing(tick: int, com2_shift: float = 0.0, stop: str = "") -> dict[int, m
             sample(m.RobotState), header=_header(tick, f"robot_agent.{robot}"), robot=robot
         )
         states[robot] = msgspec.structs.replace(
-            state, com=[x, 0.0, 0.0], com_vel=[0.0, 0.0], stop_requested=stop, com_reference=None
+            state,
+            com=[x, 0.0, 0.0],
+            com_vel=[0.0, 0.0],
+            stop_requested=stop,
+            com_reference=None,
+            object_pose=None,  # no measurement through the table: the separation stays
         )
     return states
 

@@ -45,6 +45,7 @@ def _standing(tick: int, com2_shift: float = 0.0, stop: str = "") -> dict[int, m
             com_vel=[0.0, 0.0],
             stop_requested=stop if robot == 2 else "",
             com_reference=None,
+            object_pose=None,  # no measurement through the table: the separation stays
         )
     return states
 

@@ -35,86 +35,19 @@ from common import messages as msg
 from common.arrays import Array
 from common.config import GaitConfig, ModelConfig, MpcConfig
 from common.filters import low_pass, low_pass_gain
-from common.geometry import wrap_angle
+from common.geometry import Pose2, torso_offset_in_object_frame, wrap_angle
+from common.model import rest_delta_xc
 from common.pair import from_axis_frame, to_axis_frame
 from services.central_mpc.axis_mpc import AxisMpc
-from services.central_mpc.qp import AxisSolution, MpcSolveError
+from services.central_mpc.outputs import ComCommand, ControlOutput, PlanData
+from services.central_mpc.qp import MpcSolveError
+from services.central_mpc.separation import SeparationOffset
 from services.central_mpc.stop import stop_step
 from services.central_mpc.zmp_reference import (
     ReferenceOffset,
     support_interval_at,
     zmp_reference,
 )
-
-
-@dataclass(frozen=True)
-class ComCommand:
-    """CoM command of one robot for the next tick, world frame."""
-
-    robot: int
-    com: Array
-    """x, y, m."""
-    com_vel: Array
-    """m/s."""
-    com_acc: Array
-    """m/s²."""
-    yaw: float
-    """Torso heading to hold, rad (robot 1 faces θ, robot 2 faces θ + π)."""
-    safe_stop: bool = False
-
-    def to_message(self, header: msg.Header) -> msg.ComCmd:
-        return msg.ComCmd(
-            header=header,
-            robot=self.robot,
-            com=self.com.tolist(),
-            com_vel=self.com_vel.tolist(),
-            com_acc=self.com_acc.tolist(),
-            yaw=self.yaw,
-            safe_stop=self.safe_stop,
-        )
-
-
-@dataclass(frozen=True)
-class PlanData:
-    """The horizon of one tick along the carrying axis (what ``MpcPlan`` carries)."""
-
-    com_pred: Array
-    """2×N predicted CoM along the axis, robot 1 then 2, m (axis frame, world origin)."""
-    zmp_pred: Array
-    """2×N predicted ZMP, m."""
-    zmp_ref: Array
-    """2×N ZMP reference, m."""
-    delta_xc: float
-    """Δx_c = x_c2 − x_c1 − L now, m."""
-    solve_time_s: float
-    """Both axes, s."""
-    status: str
-    mass: float
-    """Carried mass the model uses, kg."""
-    theta: float
-    """Carrying-axis heading, rad."""
-    safe_stop: bool = False
-    lateral: AxisSolution | None = None
-    sagittal: AxisSolution | None = None
-
-    def to_message(self, header: msg.Header) -> msg.MpcPlan:
-        return msg.MpcPlan(
-            header=header,
-            com_pred=self.com_pred.tolist(),
-            zmp_pred=self.zmp_pred.tolist(),
-            zmp_ref=self.zmp_ref.tolist(),
-            delta_xc=float(self.delta_xc),
-            solve_time_s=self.solve_time_s,
-            status=self.status,
-            mass=self.mass,
-            safe_stop=self.safe_stop,
-        )
-
-
-@dataclass(frozen=True)
-class ControlOutput:
-    commands: tuple[ComCommand, ComCommand]
-    plan: PlanData
 
 
 @dataclass
@@ -154,19 +87,34 @@ class CentralMpc:
         """Slow part of measured − predicted CoM per robot (odometry drift), m, world."""
         self.detected_errors: list[tuple[float, int, Array]] = []
         """(sim time, robot, error m world) of every detected position error."""
+        self._rest: tuple[float, float] | None = None
+        """(model mass kg, its Δx_c* m), the cache of :attr:`rest_delta_xc`."""
+        self.separation = SeparationOffset(mpc_cfg, model_cfg.T)
+        """δ: the pair's separation in the state against the one through the table."""
 
     def take_state(self, other: CentralMpc) -> None:
         """Continue from ``other``'s state (a controller rebuilt for new parameters): its
-        predicted CoMs, drift estimate, reference offsets and detected errors.
-
-        A fresh controller starts from the next odometry readings, and after a minute of
-        walking each robot's odometry has drifted about 2.5 cm its own way: a parameter
-        changed mid-walk stepped the commanded CoMs by that (RP_err −6.9 cm, FSM state 3).
-        """
+        predicted CoMs, drift and separation estimates, reference offsets and detected
+        errors. Starting from fresh odometry readings would step the commanded CoMs by each
+        robot's odometry drift, which grows its own way while walking."""
         self._state = other._state
         self._bias = other._bias
+        self.separation.delta = other.separation.delta
+        self.separation.jumps = other.separation.jumps
         self.offsets = other.offsets
         self.detected_errors = other.detected_errors
+
+    @property
+    def rest_delta_xc(self) -> float:
+        """Δx_c* the MPC plans for the pair at rest with the mass its sagittal model carries
+        now, m (:func:`common.model.rest_delta_xc`, clipped by eq. 20 when its bounds are
+        on). The MPC owns this separation: its commands carry it to the robots, whose
+        agents measure RP_err against L + Δx_c*."""
+        m0 = self.sagittal.m0
+        if self._rest is None or self._rest[0] != m0:
+            bounds = (self.cfg.e_minus, self.cfg.e_plus) if self.cfg.use_delta_bounds else None
+            self._rest = (m0, rest_delta_xc(self.model_cfg, m0, bounds))
+        return self._rest[1]
 
     @property
     def has_state(self) -> bool:
@@ -235,8 +183,13 @@ class CentralMpc:
         t: float,
         com_vel1: npt.ArrayLike | None = None,
         com_vel2: npt.ArrayLike | None = None,
+        object_poses: tuple[Pose2 | None, Pose2 | None] | None = None,
     ) -> ControlOutput:
         """One tick: CoMs (x, y[, yaw], m, rad, world), footsteps, carried mass (kg), sim time.
+
+        ``object_poses``: the table's pose in each robot's torso frame (eq. 21,
+        ``RobotState.object_pose``), from which the torsos' real separation updates δ
+        (:mod:`~services.central_mpc.separation`); None, or a pose missing, leaves δ as it is.
 
         Never raises on a solver failure: the output then holds (``safe_stop``) and
         ``plan.status`` names the failure.
@@ -246,9 +199,8 @@ class CentralMpc:
         vels = [None if v is None else np.asarray(v, dtype=float)[:2] for v in (com_vel1, com_vel2)]
         states = self._update_state(measured, vels, t)
         # The carrying axis from the MPC's own state, the one it controls and the simulator
-        # tracks in the robots' frames, not from the raw odometry: odometry drift (several
-        # cm over a long run) turned the axis, hence the commanded torso yaws and the frame
-        # of both QPs, away from the real CoM line, and the pair rotated off its feet.
+        # tracks in the robots' frames, not from the raw odometry, whose drift would turn
+        # the axis (the commanded torso yaws and the frame of both QPs) off the CoM line.
         d = states[1].pos - states[0].pos
         theta = math.atan2(d[1], d[0])
         self.sagittal.set_mass(mass)
@@ -258,11 +210,21 @@ class CentralMpc:
         P = to_axis_frame(np.array([s.pos for s in states]), theta)
         V = to_axis_frame(np.array([s.vel for s in states]), theta)
         Acc = to_axis_frame(np.array([s.acc for s in states]), theta)
+        if object_poses is not None and None not in object_poses:
+            measured_offset = np.array(torso_offset_in_object_frame(*object_poses))
+            self.separation.update(P[1] - P[0], measured_offset, t)
+        # Solve where the torsos really are relative to each other: robot 1 moves +δ/2,
+        # robot 2 −δ/2, with their ZMP references and bounds; the commands move back.
+        shift = np.array([0.5 * self.separation.delta, -0.5 * self.separation.delta])
+        P = P + shift
         x_sag = np.array([P[0, 0], V[0, 0], Acc[0, 0], P[1, 0], V[1, 0], Acc[1, 0]])
         x_lat = np.array([P[0, 1], V[0, 1], Acc[0, 1], P[1, 1], V[1, 1], Acc[1, 1]])
 
         steps = [self.offsets[0].apply(footsteps1), self.offsets[1].apply(footsteps2)]
-        refs = [to_axis_frame(zmp_reference(s, t, self.T, self.N), theta) for s in steps]
+        refs = [
+            to_axis_frame(zmp_reference(s, t, self.T, self.N), theta) + shift[i]
+            for i, s in enumerate(steps)
+        ]
         ref_sag = np.column_stack([refs[0][:, 0], refs[1][:, 0]])
         ref_lat = np.column_stack([refs[0][:, 1], refs[1][:, 1]])
         b_sag = b_lat = None
@@ -271,8 +233,15 @@ class CentralMpc:
             hi = np.zeros((self.N, 2, 2))
             for i, s in enumerate(steps):
                 for j in range(self.N):
-                    lo[j, i], hi[j, i] = support_interval_at(
-                        s, t + (j + 1) * self.T, theta, self.gait.foot_length, self.gait.foot_width
+                    lo[j, i], hi[j, i] = (
+                        support_interval_at(
+                            s,
+                            t + (j + 1) * self.T,
+                            theta,
+                            self.gait.foot_length,
+                            self.gait.foot_width,
+                        )
+                        + shift[i]
                     )
             b_sag = (lo[:, :, 0], hi[:, :, 0])
             b_lat = (lo[:, :, 1], hi[:, :, 1])
@@ -281,29 +250,41 @@ class CentralMpc:
             sag = self.sagittal.solve(x_sag, ref_sag, b_sag)
             lat = self.lateral.solve(x_lat, ref_lat, b_lat)
         except MpcSolveError as exc:
-            return self._hold_output(
-                theta, exc.status, time.perf_counter() - t_start, x_sag, ref_sag
-            )
+            own_x = x_sag.copy()
+            own_x[[0, 3]] -= shift[:, 0]
+            elapsed = time.perf_counter() - t_start
+            return self._hold_output(theta, exc.status, elapsed, own_x, ref_sag - shift[:, 0])
 
         # next tick's state, back to world
         nxt_axis = np.array(
             [[sag.X[1, 3 * i + k], lat.X[1, 3 * i + k]] for i in range(2) for k in range(3)]
         ).reshape(2, 3, 2)  # robot, (p, v, a), axis
+        nxt_axis[:, 0] -= shift  # positions back into each robot's own frame
+        own = shift[:, :1]  # along-axis shift per robot, for the plan's series
         commands = []
         yaws = _yaws(theta)
         for i in range(2):
             pos, vel, acc = (from_axis_frame(nxt_axis[i, k], theta) for k in range(3))
             states[i].pos, states[i].vel, states[i].acc = pos, vel, acc
-            commands.append(ComCommand(robot=i + 1, com=pos, com_vel=vel, com_acc=acc, yaw=yaws[i]))
+            commands.append(
+                ComCommand(
+                    robot=i + 1,
+                    com=pos,
+                    com_vel=vel,
+                    com_acc=acc,
+                    yaw=yaws[i],
+                    rest_delta_xc=self.rest_delta_xc,
+                )
+            )
         status = (
             "solved"
             if sag.status == lat.status == "solved"
             else ("solved_unconstrained" if sag.status == lat.status else "solved_mixed")
         )
         plan = PlanData(
-            com_pred=sag.X[1:, [0, 3]].T.copy(),
-            zmp_pred=sag.zmp.T.copy(),
-            zmp_ref=ref_sag.T.copy(),
+            com_pred=sag.X[1:, [0, 3]].T - own,
+            zmp_pred=sag.zmp.T - own,
+            zmp_ref=ref_sag.T - own,
             delta_xc=float(self.sagittal.model.delta_xc(x_sag)),
             solve_time_s=time.perf_counter() - t_start,
             status=status,
@@ -333,7 +314,13 @@ class CentralMpc:
         return ControlOutput(commands=cmds, plan=plan)
 
     def stand(
-        self, com1: npt.ArrayLike, com2: npt.ArrayLike, t: float, *, safe_stop: bool = False
+        self,
+        com1: npt.ArrayLike,
+        com2: npt.ArrayLike,
+        t: float,
+        *,
+        safe_stop: bool = False,
+        mass: float | None = None,
     ) -> tuple[ComCommand, ComCommand]:
         """No footsteps to walk: hold both CoMs from where the MPC's state has them
         (:meth:`hold`: moving, they come to rest first).
@@ -344,9 +331,14 @@ class CentralMpc:
         stood, as its own prediction: starting it from a fresh reading would step the
         commanded CoMs by that reading's noise (``sim.odometry_noise``, 2 mm per axis) and,
         after a walk, by the odometry drift. ``safe_stop`` marks the commands (a user stop).
+        ``mass`` (kg), the carried-mass estimate, updates the models as :meth:`step` does,
+        so a standing pair's :attr:`rest_delta_xc` follows the load it holds.
         """
         measured = [np.asarray(c, dtype=float)[:2] for c in (com1, com2)]
         self._update_state(measured, [None, None], t)
+        if mass is not None:
+            self.sagittal.set_mass(mass)
+            self.lateral.set_mass(mass)
         return self.hold(safe_stop=safe_stop)
 
     def hold(
@@ -382,6 +374,7 @@ class CentralMpc:
                 com_acc=acc,
                 yaw=yaws[i],
                 safe_stop=safe_stop,
+                rest_delta_xc=self.rest_delta_xc,
             )
             for i, (pos, vel, acc) in enumerate(held)
         )

@@ -40,7 +40,8 @@ from common import messages as m
 from common.errors import Rejected
 from common.runtime import Service
 from common.ticks import ByTick
-from services.central_mpc.controller import CentralMpc, ComCommand
+from services.central_mpc.controller import CentralMpc
+from services.central_mpc.outputs import ComCommand
 from services.central_mpc.supervisor import SafeStop, Supervisor, TickControl
 
 

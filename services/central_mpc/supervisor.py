@@ -35,7 +35,9 @@ from typing import Literal
 import numpy as np
 
 from common import messages as m
-from services.central_mpc.controller import CentralMpc, ComCommand, PlanData
+from common.geometry import Pose2
+from services.central_mpc.controller import CentralMpc
+from services.central_mpc.outputs import ComCommand, PlanData
 
 StopKind = Literal["user", "stale", "liveliness", "no_state", "solver"]
 """Why the pair holds: a user stop, a silent robot, an agent's liveliness gone, no state
@@ -107,7 +109,8 @@ class Supervisor:
         user = next((s.stop_requested for s in states.values() if s.stop_requested), "")
         if fault is None and not (footsteps.get(1) and footsteps.get(2)):
             self.held = None
-            commands = self.mpc.stand(states[1].com, states[2].com, stamp)
+            mass = states[1].mass_share + states[2].mass_share
+            commands = self.mpc.stand(states[1].com, states[2].com, stamp, mass=mass)
             resumed, self.episode = self.episode, None
             return TickControl("stand", commands, resumed=resumed, took_over=took_over)
         if fault is None and not user:
@@ -121,6 +124,7 @@ class Supervisor:
                 stamp,
                 s1.com_vel,
                 s2.com_vel,
+                _pose(s1.object_pose, s2.object_pose),
             )
             self.held = None
             if not out.plan.safe_stop and _finite(out.commands):
@@ -175,7 +179,10 @@ class Supervisor:
         stop, from where the MPC's state has them (a user stop first feeds the readings,
         which are both in, to the state as a stand does)."""
         if stop.kind == "user":
-            self.held = self.mpc.stand(states[1].com, states[2].com, stamp, safe_stop=True)
+            mass = states[1].mass_share + states[2].mass_share
+            self.held = self.mpc.stand(
+                states[1].com, states[2].com, stamp, safe_stop=True, mass=mass
+            )
         elif self.mpc.has_state:
             self.held = self.mpc.hold()
         elif self.held is None:
@@ -187,6 +194,14 @@ class Supervisor:
         if report is not None:
             self.episode = stop
         return TickControl("hold", self.held, stop=stop, report=report, took_over=took_over)
+
+
+def _pose(
+    pose1: list[float] | None, pose2: list[float] | None
+) -> tuple[Pose2 | None, Pose2 | None]:
+    """Both states' table poses (eq. 21) as planar poses, None where a state has none."""
+    as_pose = lambda p: None if p is None else (p[0], p[1], p[2])  # noqa: E731
+    return as_pose(pose1), as_pose(pose2)
 
 
 def _finite(commands: tuple[ComCommand, ComCommand]) -> bool:

@@ -45,7 +45,6 @@ from common.messages import (
     Sensors,
     header,
 )
-from common.model import planned_rest_delta_xc
 from common.robot_model import NOMINAL_Q, servo_gains
 from common.world_map import WorldMap
 from services.robot_agent.compliance import ArmCompliance, q_reference
@@ -128,7 +127,6 @@ class RobotAgent:
         self._relative = (0.0, 0.0, 0.0)
         self._last_odom: tuple[float, Array] | None = None
         self._com_vel = np.zeros(2)
-        self._rest_cache: dict[float, float] = {}
         self.pending_plan: tuple[list[Footstep], float] | None = None
         """A received plan and its stamp, s, until it takes effect (:meth:`receive_plan`)."""
         self.plan_stamp: float | None = None
@@ -245,18 +243,18 @@ class RobotAgent:
             assert partner is not None and partner.object_pose is not None
             other = tuple(partner.object_pose)
             self._relative = relative_pose(table, other)  # type: ignore[arg-type]
-            # RP_err against the separation the central MPC plans for the carried mass (the
-            # coupled model's rest Δx_c, common.model.rest_delta_xc), not against L: that
-            # offset is intended (the pair leans back against the load moment), and measured
-            # against L it alone put the FSM in state 4 (empty table) or 5 (2.23 kg) at rest.
-            mass = self.mass.share + partner.mass_share
-            self._rp = rp_error(
-                self.robot,
-                table,
-                other,  # type: ignore[arg-type]
-                self.scenario.model.L + self._rest_delta(mass),
-            )
-            self.fsm.update(self._rp[0])
+            # RP_err against the separation the central MPC plans (L + Δx_c*, which its
+            # commands carry: the pair leans back against the load moment on purpose), not
+            # against L. Before the MPC's first command nobody plans a separation: the FSM
+            # waits for it.
+            if sensors.rest_delta_xc is not None:
+                self._rp = rp_error(
+                    self.robot,
+                    table,
+                    other,  # type: ignore[arg-type]
+                    self.scenario.model.L + sensors.rest_delta_xc,
+                )
+                self.fsm.update(self._rp[0])
 
         # 4. footsteps. A stop (the user's, or the MPC gone) holds from the tick after either
         # robot's state of k − 1 asked for it (this one's or the partner's): a command, or the
@@ -323,13 +321,6 @@ class RobotAgent:
         if t + 1e-9 >= stamp + self.scenario.fsm.plan_apply_delay:
             self.set_footsteps(steps, stamp)
             self.pending_plan = None
-
-    def _rest_delta(self, mass: float) -> float:
-        """Planned rest Δx_c for a carried mass (kg), m, cached per 10 g."""
-        key = round(max(mass, 0.0), 2)
-        if key not in self._rest_cache:
-            self._rest_cache[key] = planned_rest_delta_xc(self.scenario, key)
-        return self._rest_cache[key]
 
     def _odometry(self, t: float, odom: Sequence[float]) -> tuple[list[float], list[float]]:
         """CoM estimate = torso odometry (x, y, yaw); velocity by a low-passed difference."""

@@ -118,6 +118,7 @@ class SensorModel:
                 "right": max(0.0, forces["right"] + s_ff * z[9]),
             },
             com_reference=st.com_ref.tolist() if st.commanded else None,
+            rest_delta_xc=st.rest_delta_xc,
         )
 
     def accumulate_drift(self, robot: int, st: RobotState) -> None:

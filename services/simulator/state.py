@@ -58,6 +58,8 @@ class RobotState:
     """Holding still since hold() (cleared by the next CoM command)."""
     commanded: bool = False
     """A CoM command was taken since the reset: ``com_ref`` is reported in the sensors."""
+    rest_delta_xc: float | None = None
+    """``ComCmd.rest_delta_xc`` of the last CoM command taken, m (reported in the sensors)."""
 
 
 def start_state(scenario: Scenario, robot: int, lean: float) -> RobotState:

@@ -1,0 +1,94 @@
+"""The pair's separation through the table against the MPC's state (central_mpc/separation.py).
+
+A slip moves a robot without moving its odometric frame, so only the measurement through the
+table (eqs. 21-22) sees it; the MPC then solves its coupled model (eqs. 8-14, bounds eq. 20)
+on the real separation, with the commands still in each robot's own frame.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from common.config import load_scenario
+from common.geometry import se2, se2_inv, se2_params
+from common.messages import Footstep
+from services.central_mpc.controller import CentralMpc
+from services.central_mpc.separation import SeparationOffset
+
+SCENARIO = load_scenario()
+L = SCENARIO.model.L
+
+
+def _object_poses(separation: float) -> tuple:
+    """The table's pose in each torso frame (eq. 21) for torsos ``separation`` m apart along
+    x, robot 1 facing +x, robot 2 facing −x, the table midway."""
+    torsos = ((-0.5 * separation, 0.0, 0.0), (0.5 * separation, 0.0, np.pi))
+    return tuple(se2_params(se2_inv(se2(*t))) for t in torsos)
+
+
+def _feet(x: float) -> list[Footstep]:
+    return [
+        Footstep(x=x, y=y, yaw=0.0, side=side, t_start=0.0, t_end=100.0)
+        for side, y in (("left", 0.05), ("right", -0.05))
+    ]
+
+
+def test_a_sudden_separation_change_enters_at_once_and_a_slow_one_is_tracked() -> None:
+    cfg = SCENARIO.mpc
+    est = SeparationOffset(cfg, SCENARIO.model.T)
+    jump = np.array([cfg.jump_threshold + 0.01, 0.0])
+    assert est.update(jump, np.zeros(2), 1.0) == pytest.approx(jump)
+    assert len(est.jumps) == 1
+    small = jump + np.array([0.005, 0.0])  # 5 mm more: below the threshold, tracked with τ
+    gain = SCENARIO.model.T / (cfg.drift_time_constant + SCENARIO.model.T)
+    assert est.update(small, np.zeros(2), 1.1) == pytest.approx(
+        jump + np.array([gain * 0.005, 0.0])
+    )
+    for _ in range(round(10 * cfg.drift_time_constant / SCENARIO.model.T)):
+        est.update(small, np.zeros(2), 2.0)
+    assert est.delta == pytest.approx(small, abs=1e-5)
+    assert len(est.jumps) == 1
+
+
+def test_the_mpc_solves_on_the_separation_measured_through_the_table() -> None:
+    """Robot 2 slipped 3 cm toward robot 1: its odometry and the MPC's state still have the
+    pair L apart, the table says L − 3 cm. Δx_c of the plan is the measured one, and the
+    commands stay where the state has the robots (no 1.5 cm jump each)."""
+    mpc = CentralMpc(SCENARIO.model, SCENARIO.mpc, SCENARIO.gait)
+    com1, com2 = np.array([0.0, 0.0]), np.array([L, 0.0])
+    feet1, feet2 = _feet(0.0), _feet(L)
+    out = mpc.step(com1, com2, feet1, feet2, 0.3, 0.0, object_poses=_object_poses(L))
+    before = out.plan.delta_xc
+    slipped = _object_poses(L - 0.03)
+    out = mpc.step(com1, com2, feet1, feet2, 0.3, SCENARIO.model.T, object_poses=slipped)
+    assert mpc.separation.delta[0] == pytest.approx(0.03, abs=1e-5)
+    assert out.plan.delta_xc == pytest.approx(before - 0.03, abs=2e-3)
+    for cmd, com in zip(out.commands, (com1, com2), strict=True):
+        assert np.linalg.norm(cmd.com - com) < 2e-3
+
+
+def test_without_a_table_measurement_the_separation_is_left_as_it_is() -> None:
+    mpc = CentralMpc(SCENARIO.model, SCENARIO.mpc, SCENARIO.gait)
+    com1, com2 = np.array([0.0, 0.0]), np.array([L, 0.0])
+    mpc.step(com1, com2, _feet(0.0), _feet(L), 0.3, 0.0, object_poses=(None, _object_poses(L)[1]))
+    assert mpc.separation.delta == pytest.approx([0.0, 0.0])
+
+
+def test_commands_carry_the_rest_separation_of_the_mass_the_model_carries() -> None:
+    from common.model import planned_rest_delta_xc
+
+    mpc = CentralMpc(SCENARIO.model, SCENARIO.mpc, SCENARIO.gait)
+    com1, com2 = [0.0, 0.0], [L, 0.0]
+    cmds = mpc.stand(com1, com2, 0.0, mass=1.13)
+    assert mpc.sagittal.m0 == pytest.approx(1.13)
+    assert [c.rest_delta_xc for c in cmds] == pytest.approx(
+        [planned_rest_delta_xc(SCENARIO, 1.13)] * 2
+    )
+    assert cmds[0].to_message(_header()).rest_delta_xc == cmds[0].rest_delta_xc
+
+
+def _header():
+    from common.messages import Header
+
+    return Header(stamp=0.0, tick=0, sender="central_mpc", seq=0)
