@@ -5,7 +5,7 @@
   lines: …").
 - Each shared leaf is defined once: the NDArray aliases (``common/arrays.py``), angle
   wrapping and foot corners (``common/geometry.py``), the low-pass filter
-  (``common/filters.py``).
+  (``common/filters.py``), the footstep support rule (``common/footsteps.py``).
 - Services never import each other; cores never import the bus.
 """
 
@@ -65,6 +65,11 @@ def test_angle_wrapping_and_foot_corners_are_defined_once() -> None:
     assert _definitions(r"%\s*\(2(\.0)?\s*\*\s*(math|np)\.pi\)\s*-\s*(math|np)\.pi") == [
         "common/geometry.py"
     ]
+
+
+def test_the_support_interval_is_compared_in_one_module() -> None:
+    # t_start <= t < t_end (or <= t_end): which footsteps are in support, common/footsteps.py
+    assert _definitions(r"t_start\s*<=\s*[\w.\[\]]+\s*<=?\s*[\w.]*t_end") == ["common/footsteps.py"]
 
 
 def test_the_low_pass_filter_is_written_once() -> None:

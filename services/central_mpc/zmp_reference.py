@@ -5,7 +5,9 @@ middle of the support foot"). Steps overlap in time during double support; over 
 the reference moves from the foot that leaves first to the foot that stays, along a
 smoothstep (C¹, zero velocity at both ends); feet that landed together start the transfer
 from their middle, feet that stay together end it there. Before the first step and after
-the last one it rests between the two first / two last feet.
+the last one it rests between the two first / two last feet. A step counts as a support
+over the closed interval [t_start, t_end] (:func:`common.footsteps.in_support_closed`), for
+the reference and the support polygon alike.
 
 Also here: :class:`ReferenceOffset`, the Fig. 14 fix — shift the reference by a detected
 position error at once instead of waiting for the preview window to reach re-planned steps.
@@ -22,6 +24,14 @@ import numpy as np
 import numpy.typing as npt
 
 from common.arrays import Array, BoolArray, IndexArray
+from common.footsteps import (
+    has_landed,
+    has_lifted_closed,
+    landed_mask,
+    lifted_mask_closed,
+    steps_in_support_closed,
+    support_mask_closed,
+)
 from common.geometry import foot_corners
 from common.messages import Footstep
 
@@ -41,16 +51,16 @@ def zmp_reference_at(steps: Sequence[Footstep], t: float) -> Array:
         raise ValueError("no footsteps: the ZMP reference is undefined")
     if len(steps) == 1:
         return _xy(steps[0])
-    active = [s for s in steps if s.t_start <= t <= s.t_end]
+    active = steps_in_support_closed(steps, t)
     if not active:
         by_start = sorted(steps, key=lambda s: s.t_start)
-        if t < by_start[0].t_start:
+        if not has_landed(by_start[0], t):
             return 0.5 * (_xy(by_start[0]) + _xy(by_start[1]))
         by_end = sorted(steps, key=lambda s: s.t_end)
-        if t > by_end[-1].t_end:
+        if has_lifted_closed(by_end[-1], t):
             return 0.5 * (_xy(by_end[-1]) + _xy(by_end[-2]))
         # a gap in the plan (flight phase does not exist in walking): hold the last foot
-        before = [s for s in steps if s.t_end < t]
+        before = [s for s in steps if has_lifted_closed(s, t)]
         return _xy(max(before, key=lambda s: s.t_end))
     if len(active) == 1:
         return _xy(active[0])
@@ -107,8 +117,7 @@ def zmp_reference_samples(steps: Sequence[Footstep], ts: npt.ArrayLike) -> Array
     data = np.array([(s.x, s.y, s.t_start, s.t_end) for s in steps], dtype=float)
     xy, t_s, t_e = data[:, :2], data[:, 2], data[:, 3]
     out = np.empty((t.size, 2))
-    tc = t[:, None]
-    active = (t_s <= tc) & (tc <= t_e)  # (sample, step)
+    active = support_mask_closed(t_s, t_e, t[:, None])  # (sample, step)
     n_active = active.sum(axis=1)
 
     # no step in support: before the first, after the last, or a gap
@@ -117,13 +126,13 @@ def zmp_reference_samples(steps: Sequence[Footstep], ts: npt.ArrayLike) -> Array
         by_start = np.argsort(t_s, kind="stable")
         by_end = np.argsort(t_e, kind="stable")
         tn = t[none]
-        before_all = tn < t_s[by_start[0]]
-        after_all = ~before_all & (tn > t_e[by_end[-1]])
+        before_all = ~landed_mask(t_s[by_start[0]], tn)
+        after_all = ~before_all & lifted_mask_closed(t_e[by_end[-1]], tn)
         gap = ~before_all & ~after_all
         out[none[before_all]] = 0.5 * (xy[by_start[0]] + xy[by_start[1]])
         out[none[after_all]] = 0.5 * (xy[by_end[-1]] + xy[by_end[-2]])
         if gap.any():  # the step that ended last before t (max t_end, first in list)
-            ended = t_e < tn[gap][:, None]
+            ended = lifted_mask_closed(t_e, tn[gap][:, None])
             out[none[gap]] = xy[_argmin_rank(ended, _ranks(-t_e))]
 
     one = np.flatnonzero(n_active == 1)
@@ -157,10 +166,10 @@ def support_interval_at(
     """Bounds of the support polygon along the carrying axis θ and across it, m.
 
     Returns (lower, upper), each (along, lateral): the axis-aligned box of the feet in
-    contact at t, in the carrying-axis frame (an outer approximation of the polygon when
+    (closed) support at t, in the carrying-axis frame (an outer approximation of the polygon when
     the feet are yawed w.r.t. the axis).
     """
-    active = [s for s in steps if s.t_start <= t <= s.t_end]
+    active = steps_in_support_closed(steps, t)
     if not active:
         by_time = sorted(steps, key=lambda s: abs(0.5 * (s.t_start + s.t_end) - t))
         active = by_time[:2]

@@ -7,12 +7,14 @@ then advances with sim time while walking and freezes while holding. A step plan
 happens at sim time ``t + (p_k − p)``.
 
 Steps are *locked* when the plan clock reaches their landing time (``t_start``): their
-position is final. The next unlocked step is modified by the synchronization FSM (section 7):
-its displacement along the carrying axis from the previous step is scaled by
-:func:`services.robot_agent.fsm.step_scale`, and the change is carried over to every later
-step (a cumulative offset), since the aim is to make up the position error for good. Every
-modified footprint is checked with ``collides`` (the scenario map) and falls back to the
-unmodified step when it collides.
+position is final. A step's support ends when the plan clock reaches its lift-off time
+(``t_end``): supports are half-open, [t_start, t_end), as for the simulator's feet
+(:func:`common.footsteps.in_support`). The next unlocked step is modified by the
+synchronization FSM (section 7): its displacement along the carrying axis from the previous
+step is scaled by :func:`services.robot_agent.fsm.step_scale`, and the change is carried
+over to every later step (a cumulative offset), since the aim is to make up the position
+error for good. Every modified footprint is checked with ``collides`` (the scenario map)
+and falls back to the unmodified step when it collides.
 
 Holding (partner silent or on another plan, stop command, MPC gone) stops the robot with
 both feet down as soon as it can: with both feet on the ground (double support) the plan
@@ -31,6 +33,7 @@ import numpy as np
 
 from common.arrays import Array
 from common.config import FsmConfig
+from common.footsteps import has_landed, has_lifted
 from common.messages import Footstep
 from services.robot_agent.fsm import step_scale
 
@@ -109,7 +112,7 @@ class FootstepSchedule:
 
     @property
     def done(self) -> bool:
-        return bool(self._steps) and self._p >= self._steps[-1].nominal.t_end
+        return bool(self._steps) and has_lifted(self._steps[-1].nominal, self._p)
 
     @property
     def holding(self) -> bool:
@@ -141,19 +144,20 @@ class FootstepSchedule:
         self.hold_reason = reason
         if self._freeze_at is None:
             nxt = self._next
-            if nxt >= len(self._steps) or self._p < self._liftoff(nxt):
+            if nxt >= len(self._steps) or self._foot_down(nxt):
                 self._freeze_at = self._p  # both feet down: lift neither
             else:
                 self._freeze_at = max(self._steps[nxt].nominal.t_start, self._p)
 
-    def _liftoff(self, k: int) -> float:
-        """Plan time the foot of step ``k`` lifts to swing there: the end of that foot's
-        previous support (the initial stance is a step), s; ``-inf`` if there is none."""
+    def _foot_down(self, k: int) -> bool:
+        """The foot of step ``k`` has not lifted yet to swing there at the plan clock p: that
+        foot's previous support (the initial stance is a step) is not over. False if the foot
+        has no previous support."""
         side = self._steps[k].nominal.side
         for prev in reversed(self._steps[:k]):
             if prev.nominal.side == side:
-                return prev.nominal.t_end
-        return -math.inf
+                return not has_lifted(prev.nominal, self._p)
+        return False
 
     def resume(self) -> None:
         self.hold_reason = ""
@@ -179,7 +183,7 @@ class FootstepSchedule:
         while (
             started
             and self._next < len(self._steps)
-            and self._steps[self._next].nominal.t_start <= self._p
+            and has_landed(self._steps[self._next].nominal, self._p)
         ):
             step = self._steps[self._next]
             step.xy = self._checked(step.nominal, self._offset + self._pending)
@@ -189,7 +193,7 @@ class FootstepSchedule:
             self._next += 1
             self._pending = self._increment(self._next, fsm_state)
         for step in self._steps[self._first_open : self._next]:
-            if step.t_end is None and step.nominal.t_end <= self._p:
+            if step.t_end is None and has_lifted(step.nominal, self._p):
                 step.t_end = t - (self._p - step.nominal.t_end)
         while self._first_open < self._next and self._steps[self._first_open].t_end is not None:
             self._first_open += 1
@@ -271,7 +275,7 @@ class FootstepSchedule:
                     break
                 xy = self._checked(n, upcoming)
             t_end = now_t + (max(n.t_end, now_p) - now_p)
-            if self._freeze_at is not None and n.t_end > self._freeze_at:
+            if self._freeze_at is not None and not has_lifted(n, self._freeze_at):
                 # Holding: support lasts at least until the next planning tick.
                 t_end = max(t_end, now_t + self.dt)
             out.append(

@@ -1,9 +1,10 @@
 """Kinematic feet: where each foot is at a sim time, from the footsteps being executed.
 
 A footstep (common.messages.Footstep) is a support interval [t_start, t_end) of one foot at
-(x, y, yaw). Between two support intervals of the same foot the foot swings: its pose is
-interpolated (smoothstep) and lifted by ``swing_height`` · sin(π s). Before the first step and
-after the last one the foot stays where it is.
+(x, y, yaw), half-open (:func:`common.footsteps.in_support`): the foot lifts at t_end.
+Between two support intervals of the same foot the foot swings: its pose is interpolated
+(smoothstep) and lifted by ``swing_height`` · sin(π s). Before the first step and after the
+last one the foot stays where it is.
 """
 
 from __future__ import annotations
@@ -11,6 +12,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from common.footsteps import has_landed, has_lifted, in_support
 from common.geometry import wrap_angle
 from common.messages import Footstep
 
@@ -33,9 +35,9 @@ def foot_pose(steps: list[Footstep], t: float, rest: FootPose, swing_height: flo
     """
     prev: Footstep | None = None
     for step in steps:
-        if step.t_start <= t < step.t_end:
+        if in_support(step, t):
             return FootPose(step.x, step.y, 0.0, step.yaw, True)
-        if step.t_start > t:
+        if not has_landed(step, t):
             start = (prev.x, prev.y, prev.yaw, prev.t_end) if prev is not None else None
             if start is None:
                 return rest
@@ -72,8 +74,8 @@ def steps_begun(steps: list[Footstep], t: float) -> list[Footstep]:
     step."""
     begun: list[Footstep] = []
     for step in steps:
-        lifted = bool(begun) and begun[-1].t_end <= t  # the swing to this step has begun
-        if step.t_start > t and not lifted:
+        lifted = bool(begun) and has_lifted(begun[-1], t)  # the swing to this step has begun
+        if not has_landed(step, t) and not lifted:
             break
         begun.append(step)
     return begun
