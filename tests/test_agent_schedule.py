@@ -128,3 +128,28 @@ def test_hold_before_the_first_swing_keeps_the_start_stance():
     s.hold("stop command")
     run(s, CFG.start_delay + 3.0 * STEP, t0=CFG.start_delay + 0.5 * STEP + DT)
     assert s.locked_count == 2 and not s.walking  # the start stance only: no foot lifted
+
+
+def _run_with_error(sched, t_end, state, rp_err):
+    sched.load(nominal(robot=sched.robot), stamp=0.0)
+    t, k = 0.0, 0
+    while t <= t_end + 1e-9:
+        sched.advance(t, state, rp_err)
+        k += 1
+        t = k * DT
+    return sched
+
+
+def test_a_modification_plans_no_more_separation_than_half_the_error_needs():
+    """RP_err −5 mm in state 2: the follower (robot 1) shortens its next step by 2.5 mm (its
+    half of the error), not by the paper's full half step (1 cm), and modifies no further
+    step while that one is planned but not yet walked on."""
+    s = _run_with_error(FootstepSchedule(1, CFG, DT), CFG.start_delay + 1.25 * STEP, 2, -0.005)
+    offsets = [f.x - k * LEN for k, f in enumerate(s.footsteps())]
+    assert offsets[0] == 0.0
+    assert offsets[1:] == pytest.approx([-0.0025] * (len(offsets) - 1), abs=1e-12)
+
+
+def test_without_an_error_the_fsm_state_alone_does_not_modify_steps():
+    s = _run_with_error(FootstepSchedule(2, CFG, DT), CFG.start_delay + 4.5 * STEP, 2, 0.0)
+    assert not s.modified

@@ -2,7 +2,7 @@
 
 Plain class, no bus: the service calls :meth:`RobotAgent.step` once per control tick with
 its own ``Sensors`` (never the simulator's truth) and the partner's latest ``RobotState``
-(or None). Per tick (DESIGN.md, step 2):
+(or None). Per tick (docs/architecture.md, "One lockstep tick", step 2):
 
 1. hand poses by forward kinematics (eqs. 21-24) and the table pose in the torso frame;
 2. external hand force from the servo errors (eqs. 26-28) → Kalman filter; mass share (29);
@@ -269,7 +269,7 @@ class RobotAgent:
             self.schedule.hold(reason)
         elif self.schedule.holding:
             self.schedule.resume()
-        self.schedule.advance(t, self.fsm.state)
+        self.schedule.advance(t, self.fsm.state, self._rp[0])
 
         # 5. arms.
         if silent:

@@ -37,6 +37,11 @@ from common.footsteps import has_landed, has_lifted
 from common.messages import Footstep
 from services.robot_agent.fsm import step_scale
 
+
+def _nominal_xy(step: _Step) -> Array:
+    return np.array([step.nominal.x, step.nominal.y])
+
+
 FootCollision = Callable[[float, float, float], bool]
 """(x, y, yaw) of a foot centre in the world frame (m, rad) → the footprint hits an obstacle."""
 
@@ -83,6 +88,8 @@ class FootstepSchedule:
     _pending: Array = field(default_factory=lambda: np.zeros(2))
     """Tentative increment of the next step (current FSM state), m."""
     _freeze_at: float | None = None
+    _rp_err: float | None = None
+    """RP_err of the last :meth:`advance`, m (None: unknown)."""
     _checked_cache: dict[tuple[int, float, float], Array] = field(default_factory=dict)
     """Collision-checked positions by (step, offset): a modified plan is checked once."""
     hold_reason: str = ""
@@ -165,8 +172,14 @@ class FootstepSchedule:
 
     # -- tick ----------------------------------------------------------------------------
 
-    def advance(self, t: float, fsm_state: int) -> None:
-        """Move the plan clock to sim time ``t`` (s), lock landed steps, modify the next one."""
+    def advance(self, t: float, fsm_state: int, rp_err: float | None = None) -> None:
+        """Move the plan clock to sim time ``t`` (s), lock landed steps, modify the next one.
+
+        ``rp_err`` (m, along the carrying axis; None: unknown) bounds the modification: a
+        step adds no more separation than this robot's half of the error still needs, once
+        the modifications already planned but not yet walked are counted
+        (:meth:`_bounded`)."""
+        self._rp_err = rp_err
         if self._t0 is None:
             self._t = t
             return
@@ -206,7 +219,30 @@ class FootstepSchedule:
         axis = carrying_axis(self.robot, cur.yaw)
         along = float(np.dot([cur.x - prev.x, cur.y - prev.y], axis))
         scale = step_scale(fsm_state, self.robot, along, self.cfg)
-        return (scale - 1.0) * along * axis
+        return self._bounded((scale - 1.0) * along * axis, axis)
+
+    def _bounded(self, increment: Array, axis: Array) -> Array:
+        """``increment`` (m, world) cut to what closes RP_err and no more.
+
+        A modified step moves the ZMP reference at once, but the CoMs, and so the measured
+        RP_err, follow only as the robots walk onto it: an FSM that keeps modifying until
+        RP_err is back overshoots by the steps modified meanwhile, and with scale factors
+        whose change per step exceeds the thresholds' band it never settles. So each robot
+        takes half of the remaining error, −RP_err minus the separation its own planned but
+        not yet supported modifications add (the partner mirrors it), the paper's scales
+        (``fsm.step_scale_fast``/``_slow``) bounding how much one step may take.
+        """
+        if self._rp_err is None or not np.any(increment):
+            return increment
+        sign = 1.0 if self.robot == 2 else -1.0  # this foot moving +axis: pair separation +
+        effect = sign * float(np.dot(increment, axis))
+        support = self._steps[min(self._first_open, self._next - 1)] if self._next else None
+        walked = np.zeros(2) if support is None else support.xy - _nominal_xy(support)
+        planned = sign * float(np.dot(self._offset - walked, axis))
+        need = -0.5 * self._rp_err - planned
+        if effect * need <= 0.0:
+            return np.zeros(2)  # what is planned already closes the error
+        return increment * min(1.0, abs(need) / abs(effect))
 
     def _checked(self, nominal: Footstep, offset: Array) -> Array:
         """Position nominal + offset, or a fallback that does not collide (then the nominal)."""
