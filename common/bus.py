@@ -1,6 +1,6 @@
 """The one way to reach the Zenoh bus: session, typed publish/subscribe, queries, liveliness.
 
-Every process reaches the others only through the router endpoint it is given (DESIGN.md,
+Every process reaches the others only through the router endpoint it is given (docs/architecture.md,
 "Placement"), read from the environment:
 
 - ``TANDEM_ZENOH_CONNECT``: comma-separated endpoints, default ``tcp/127.0.0.1:7447``

@@ -90,8 +90,8 @@ class MpcConfig(Section, kw_only=True):
     """A robot silent for more than this many ticks triggers a safe stop."""
     stop_rate: float = 8.0
     """Rate λ of a hold's critically damped stop, 1/s (services/central_mpc/stop.py): a CoM
-    at 0.2 m/s comes to rest about 5 cm on, decelerating at most about 0.6 m/s², where an
-    instant stop braked at 6 m/s² and threw the measured ZMP 15-22 cm ahead of the feet."""
+    at 0.2 m/s comes to rest about 5 cm on, decelerating at most about 0.6 m/s², gently
+    enough for the measured ZMP to stay on the feet (an instant stop would not)."""
     mass_change_threshold: float = 0.05
     """Rebuild the model when the estimated mass moves by more than this, kg."""
     bound_slack_weight: float = 10.0

@@ -61,7 +61,7 @@ ARM_JOINTS: tuple[str, ...] = (
 """Every actuated arm joint, in the order of the MJCF (and of Pinocchio's q)."""
 
 NAO_ARM_JOINTS: tuple[str, ...] = tuple(j for j in ARM_JOINTS if "wrist" not in j)
-"""The joints named in the brief (Nao's shoulder pitch/roll and elbow)."""
+"""The arm joints the agents control (Nao's shoulder pitch/roll and elbow)."""
 
 SHOULDER_PITCH: dict[str, str] = {"left": "l_shoulder_pitch", "right": "r_shoulder_pitch"}
 """The joint whose position error the compliance loop reads (Fig. 15)."""

@@ -11,11 +11,15 @@ Per tick (section 6, Fig. 14):
    ``mpc.reference_offset`` the already-planned ZMP reference shifts by it at once. The slow
    part of the innovation (odometry drift, time constant ``mpc.drift_time_constant``) is
    tracked and never taken as an error: the odometry noise and drift are sensing errors,
-   and jumping the state to them moved the commanded (real) CoM off its feet.
-3. Mass update: both axis models follow the carried-mass estimate (threshold).
-4. Both axes are solved in the carrying-axis frame: sagittal (coupled through K1, K2, L)
+   and jumping the state to them would move the commanded (real) CoM off its feet.
+3. Separation: the pair's separation measured through the table (eqs. 21-22) against the
+   state's (:mod:`~services.central_mpc.separation`); both axes solve on the measured one,
+   which a slip changes while the odometry does not see it.
+4. Mass update: both axis models follow the carried-mass estimate (threshold); the rest
+   separation Δx_c* of the model's mass goes out with every command.
+5. Both axes are solved in the carrying-axis frame: sagittal (coupled through K1, K2, L)
    and lateral (coupled through K_lateral, L = 0).
-5. Output: each robot's CoM at the next tick (world position, velocity, acceleration) and
+6. Output: each robot's CoM at the next tick (world position, velocity, acceleration) and
    the plan data of ``MpcPlan``.
 
 Positions are m, world frame unless named ``*_axis``; times are sim time, s.
