@@ -1,5 +1,9 @@
-"""Behaviour pinned by fixtures recorded before the redesign (issue 15): a refactor that
-changes any number here changed behaviour.
+"""Behaviour pinned by fixtures: a refactor that changes any number here changed behaviour.
+
+A change that alters behaviour on purpose re-records them and says why in its commit:
+``python -m tests.test_behaviour_fixtures`` writes both files anew. The truth fixture was recorded before the redesign of issue
+15 and re-recorded once after it, when the MPC began to solve on the separation measured
+through the table and to send its rest separation Δx_c* with each command (issue 17).
 
 - ``fixtures/default_truth.b2``: one BLAKE2b-64 digest per tick of the default scenario's
   ``sim/truth`` (msgspec JSON of :class:`~common.messages.Truth`, header sender "simulator",
@@ -72,3 +76,19 @@ def test_the_paper_reproductions_json_matches_the_fixture(fig: str) -> None:
     want = json.loads((FIXTURES / "reproduce.json").read_text())[fig]
     got, _ = run(fig)
     assert json.loads(json.dumps({"figure": fig, "model": "derived", **got})) == want
+
+
+def _record() -> None:
+    """Write both fixtures from the current code."""
+    from reproduction.figures import run
+
+    (FIXTURES / "default_truth.b2").write_text("\n".join(_run_default(None)) + "\n")
+    figures = {}
+    for fig in ("fig5", "fig9", "fig10", "fig11", "fig13", "fig14"):
+        got, _ = run(fig)
+        figures[fig] = json.loads(json.dumps({"figure": fig, "model": "derived", **got}))
+    (FIXTURES / "reproduce.json").write_text(json.dumps(figures, indent=1, sort_keys=True))
+
+
+if __name__ == "__main__":
+    _record()
