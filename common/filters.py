@@ -8,8 +8,6 @@ from __future__ import annotations
 
 from typing import TypeVar
 
-import numpy as np
-
 from common.arrays import Array
 
 Value = TypeVar("Value", float, Array)
@@ -23,30 +21,3 @@ def low_pass_gain(dt: float, time_constant: float) -> float:
 def low_pass(previous: Value, sample: Value, gain: float) -> Value:
     """One filter step: y + α (u − y)."""
     return previous + gain * (sample - previous)
-
-
-class LowPass:
-    """A first-order low-pass filter of a scalar or an array signal.
-
-    Args:
-        dt: sample period, s.
-        time_constant: τ, s.
-
-    The first sample initialises the output (no start-up transient from zero).
-    """
-
-    def __init__(self, dt: float, time_constant: float) -> None:
-        self.gain = low_pass_gain(dt, time_constant)
-        self.value: float | Array | None = None
-
-    def reset(self) -> None:
-        """Forget the output: the next sample initialises it again."""
-        self.value = None
-
-    def update(self, sample: float | Array) -> float | Array:
-        """Filter one sample; returns the new output."""
-        if self.value is None:
-            self.value = np.array(sample, dtype=float) if isinstance(sample, np.ndarray) else sample
-        else:
-            self.value = low_pass(self.value, sample, self.gain)  # type: ignore[type-var]
-        return self.value

@@ -27,6 +27,7 @@ import numpy.typing as npt
 
 from common.arrays import Array, BoolArray, IntArray
 from common.config import Box, Cylinder, Scenario, WorldConfig
+from common.geometry import foot_corners
 
 
 class Rect(NamedTuple):
@@ -80,11 +81,9 @@ def place_rects(rects: Iterable[Rect], pose: tuple[float, float, float]) -> list
 
 
 def rect_corners(rect: Rect) -> Array:
-    """The 4 corners (4, 2) of a world-frame rectangle, counter-clockwise, m."""
-    c, s = math.cos(rect.yaw), math.sin(rect.yaw)
-    hl, hw = 0.5 * rect.length, 0.5 * rect.width
-    local = np.array([[hl, hw], [-hl, hw], [-hl, -hw], [hl, -hw]])
-    return local @ np.array([[c, s], [-s, c]]) + np.array([rect.cx, rect.cy])
+    """The 4 corners (4, 2) of a world-frame rectangle, m (:func:`common.geometry.foot_corners`'s
+    order: front-left, back-left, back-right, front-right)."""
+    return np.array(foot_corners(rect.cx, rect.cy, rect.yaw, rect.length, rect.width))
 
 
 def rect_cell_offsets(rect: Rect, resolution: float) -> IntArray:

@@ -1,9 +1,10 @@
 """Behaviour pinned by fixtures: a refactor that changes any number here changed behaviour.
 
 A change that alters behaviour on purpose re-records them and says why in its commit:
-``python -m tests.test_behaviour_fixtures`` writes both files anew. The truth fixture was recorded before the redesign of issue
-15 and re-recorded once after it, when the MPC began to solve on the separation measured
-through the table and to send its rest separation Δx_c* with each command (issue 17).
+``python -m tests.test_behaviour_fixtures`` writes both files anew. The truth fixture was
+recorded before the redesign of issue 15 and re-recorded once after it, when the MPC began
+to solve on the separation measured through the table and to send its rest separation Δx_c*
+with each command (issue 17).
 
 - ``fixtures/default_truth.b2``: one BLAKE2b-64 digest per tick of the default scenario's
   ``sim/truth`` (msgspec JSON of :class:`~common.messages.Truth`, header sender "simulator",

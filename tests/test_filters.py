@@ -3,7 +3,7 @@ and arrays (the estimators' outputs must not change by a rounding when they adop
 
 import numpy as np
 
-from common.filters import LowPass, low_pass, low_pass_gain
+from common.filters import low_pass, low_pass_gain
 
 
 def test_the_step_is_the_textbook_expression_bit_for_bit():
@@ -16,14 +16,3 @@ def test_the_step_is_the_textbook_expression_bit_for_bit():
         for yi, ui in zip(y, u, strict=True):
             assert low_pass(float(yi), float(ui), a) == float(yi) + a * (float(ui) - float(yi))
         assert np.array_equal(low_pass(y, u, a), y + a * (u - y))
-
-
-def test_low_pass_starts_at_its_first_sample_and_a_zero_time_constant_passes_through():
-    f = LowPass(1.0 / 60.0, 0.1)
-    assert f.update(2.0) == 2.0
-    assert 1.0 < f.update(1.0) < 2.0
-    f.reset()
-    assert f.update(5.0) == 5.0
-    g = LowPass(1.0 / 60.0, 0.0)
-    g.update(1.0)
-    assert g.update(3.0) == 3.0
