@@ -22,6 +22,8 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
+from common.geometry import wrap_angle
+
 PRIMITIVES_DIR = Path(__file__).resolve().parent
 DEFAULT_PATH = PRIMITIVES_DIR / "primitives.json"
 
@@ -80,7 +82,7 @@ def _snap_vector(direction: float, length_cells: float) -> tuple[int, int]:
             n = math.hypot(a, b)
             if n < max(0.75 * length_cells, 1.0) or n > 1.5 * length_cells + 1e-9:
                 continue
-            err = abs(math.remainder(math.atan2(b, a) - direction, 2.0 * math.pi))
+            err = abs(wrap_angle(math.atan2(b, a) - direction))
             key = (round(err, 6), abs(n - length_cells), a, b)
             if best is None or key < best:
                 best = key

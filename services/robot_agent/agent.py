@@ -27,7 +27,6 @@ both robots on the same tick (``RobotState.stop_requested``), and walks on when 
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -36,7 +35,7 @@ import numpy as np
 from common.arrays import Array
 from common.config import Scenario
 from common.filters import low_pass, low_pass_gain
-from common.geometry import relative_pose
+from common.geometry import relative_pose, wrap_angle
 from common.messages import (
     ArmCmd,
     Footstep,
@@ -331,5 +330,5 @@ class RobotAgent:
             a = low_pass_gain(self.dt, self.scenario.estimator.velocity_time_constant)
             self._com_vel = low_pass(self._com_vel, raw, a)
         self._last_odom = (t, xy)
-        yaw = math.atan2(math.sin(odom[2]), math.cos(odom[2]))
+        yaw = wrap_angle(odom[2])
         return [float(xy[0]), float(xy[1]), yaw], [float(v) for v in self._com_vel]

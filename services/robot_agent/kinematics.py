@@ -18,7 +18,7 @@ import numpy as np
 import pinocchio as pin
 
 from common.arrays import Array
-from common.geometry import torso_offset_in_object_frame
+from common.geometry import torso_offset_in_object_frame, wrap_angle
 
 ROBOT_MJCF = Path(__file__).resolve().parents[2] / "common" / "assets" / "robot.xml"
 
@@ -222,7 +222,7 @@ def object_pose(T_hl: pin.SE3, T_hr: pin.SE3, grip: GripGeometry) -> tuple[float
     centre = 0.5 * (pl + pr) + 0.5 * grip.table_length * forward
     yaw = math.atan2(forward[1], forward[0])
     if grip.robot == 2:
-        yaw = math.atan2(math.sin(yaw + math.pi), math.cos(yaw + math.pi))
+        yaw = wrap_angle(yaw + math.pi)
     return float(centre[0]), float(centre[1]), yaw
 
 
