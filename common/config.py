@@ -108,6 +108,13 @@ class MpcConfig(Section, kw_only=True):
     """Time constant of the slow part of measured − predicted CoM (odometry drift), s: it is
     tracked and not taken as a position error (the commands live in the robot's own frame,
     so following the drift would move the real CoM off its feet)."""
+    separation_time_constant: float = 0.5
+    """Time constant of the MPC's estimate of the pair's separation measured through the
+    table against its state's (services/central_mpc/separation.py), s. About one step
+    (``gait.step_duration``): the FSM's first modified step lands within it, so after a slip
+    the MPC takes the arms' real stretch into its model as the FSM starts closing the gap,
+    neither leaning back against all of it at once (which opens the gap further) nor
+    lagging the FSM's correction by seconds (which pulls the pair back out of sync)."""
 
 
 class GaitConfig(Section, kw_only=True):

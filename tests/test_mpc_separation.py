@@ -34,38 +34,42 @@ def _feet(x: float) -> list[Footstep]:
     ]
 
 
-def test_a_sudden_separation_change_enters_at_once_and_a_slow_one_is_tracked() -> None:
+def test_the_separation_offset_follows_the_measurement_with_its_time_constant() -> None:
     cfg = SCENARIO.mpc
-    est = SeparationOffset(cfg, SCENARIO.model.T)
-    jump = np.array([cfg.jump_threshold + 0.01, 0.0])
-    assert est.update(jump, np.zeros(2), 1.0) == pytest.approx(jump)
-    assert len(est.jumps) == 1
-    small = jump + np.array([0.005, 0.0])  # 5 mm more: below the threshold, tracked with τ
-    gain = SCENARIO.model.T / (cfg.drift_time_constant + SCENARIO.model.T)
-    assert est.update(small, np.zeros(2), 1.1) == pytest.approx(
-        jump + np.array([gain * 0.005, 0.0])
-    )
-    for _ in range(round(10 * cfg.drift_time_constant / SCENARIO.model.T)):
-        est.update(small, np.zeros(2), 2.0)
-    assert est.delta == pytest.approx(small, abs=1e-5)
-    assert len(est.jumps) == 1
+    T = SCENARIO.model.T
+    est = SeparationOffset(cfg, T)
+    slip = np.array([-0.03, 0.01])
+    gain = T / (cfg.separation_time_constant + T)
+    assert est.update(slip, np.zeros(2)) == pytest.approx(gain * slip)
+    for _ in range(round(10 * cfg.separation_time_constant / T)):
+        est.update(slip, np.zeros(2))
+    assert est.delta == pytest.approx(slip, abs=1e-5)
 
 
 def test_the_mpc_solves_on_the_separation_measured_through_the_table() -> None:
-    """Robot 2 slipped 3 cm toward robot 1: its odometry and the MPC's state still have the
-    pair L apart, the table says L − 3 cm. Δx_c of the plan is the measured one, and the
-    commands stay where the state has the robots (no 1.5 cm jump each)."""
+    """Robot 2 slipped 3 cm toward robot 1: its odometry and the MPC's state keep the pair
+    where it was, the table says 3 cm closer. δ converges to the slip, Δx_c of the plan to
+    the measured one, and the commands move smoothly (no step when the slip shows)."""
     mpc = CentralMpc(SCENARIO.model, SCENARIO.mpc, SCENARIO.gait)
     com1, com2 = np.array([0.0, 0.0]), np.array([L, 0.0])
     feet1, feet2 = _feet(0.0), _feet(L)
+    T = SCENARIO.model.T
     out = mpc.step(com1, com2, feet1, feet2, 0.3, 0.0, object_poses=_object_poses(L))
     before = out.plan.delta_xc
-    slipped = _object_poses(L - 0.03)
-    out = mpc.step(com1, com2, feet1, feet2, 0.3, SCENARIO.model.T, object_poses=slipped)
-    assert mpc.separation.delta[0] == pytest.approx(0.03, abs=1e-5)
-    assert out.plan.delta_xc == pytest.approx(before - 0.03, abs=2e-3)
-    for cmd, com in zip(out.commands, (com1, com2), strict=True):
-        assert np.linalg.norm(cmd.com - com) < 2e-3
+    previous = [c.com for c in out.commands]
+    for k in range(1, round(10 * SCENARIO.mpc.separation_time_constant / T)):
+        state = [c.com for c in out.commands]  # the bases track the commands
+        slipped = _object_poses(float(np.linalg.norm(state[1] - state[0])) - 0.03)
+        out = mpc.step(*state, feet1, feet2, 0.3, k * T, object_poses=slipped)
+        for cmd, com in zip(out.commands, previous, strict=True):
+            assert np.linalg.norm(cmd.com - com) < 1e-3  # no step in the commands
+        previous = [c.com for c in out.commands]
+    assert mpc.separation.delta[0] == pytest.approx(0.03, abs=1e-4)
+    # The plan's Δx_c is the real one: the state's separation less the slip.
+    assert out.plan.delta_xc == pytest.approx(
+        float(np.linalg.norm(state[1] - state[0])) - 0.03 - L, abs=1e-3
+    )
+    assert before == pytest.approx(0.0, abs=1e-3)
 
 
 def test_without_a_table_measurement_the_separation_is_left_as_it_is() -> None:

@@ -110,8 +110,7 @@ def test_a_restarted_mpc_takes_over_from_the_held_commands_and_the_pair_walks_on
     tmp_path: Path,
 ) -> None:
     """Killed after 30 s of walking, when each robot's odometry has drifted ≈ 1.3 cm its own
-    way: a fresh MPC that started from the readings stepped the commanded CoMs by that (after
-    a minute: 2.7–3.8 cm, RP_err 7.1 cm, all five FSM states)."""
+    way: the fresh MPC continues from the references the bases hold, so no command steps."""
     times: dict[str, float] = {}
 
     def scenario(services: Services) -> None:
@@ -137,11 +136,13 @@ def test_a_restarted_mpc_takes_over_from_the_held_commands_and_the_pair_walks_on
     assert report.fsm_states_seen == {1}, report.lines()  # RP_err within eps1 throughout
     assert any(s.walking for s in report.states[1] if s.header.stamp > times["restarted"])
     # From the news of the MPC's end, a robot lands its swing foot (at most one swing) and
-    # walks no more until the restart.
+    # walks no more until the restarted MPC's first command (the record's own clock: the
+    # test's reading of the sim time when it restarted the process may lag under load).
     g = services.scenario.gait
     swing = (1 - g.double_support_ratio) * g.step_duration
+    back = after.header.stamp
     for robot in (1, 2):
-        states = [s for s in report.states[robot] if s.header.stamp < times["restarted"]]
+        states = [s for s in report.states[robot] if s.header.stamp < back]
         news = next(s.header.stamp for s in states if s.reason == "central MPC gone")
         down = [s for s in states if s.header.stamp > news + swing]
         assert down and not any(s.walking for s in down), f"robot {robot} walked without the MPC"

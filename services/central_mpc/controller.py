@@ -39,7 +39,7 @@ from common import messages as msg
 from common.arrays import Array
 from common.config import GaitConfig, ModelConfig, MpcConfig
 from common.filters import low_pass, low_pass_gain
-from common.geometry import Pose2, torso_offset_in_object_frame, wrap_angle
+from common.geometry import Pose2, relative_pose, wrap_angle
 from common.model import rest_delta_xc
 from common.pair import from_axis_frame, to_axis_frame
 from services.central_mpc.axis_mpc import AxisMpc
@@ -104,7 +104,6 @@ class CentralMpc:
         self._state = other._state
         self._bias = other._bias
         self.separation.delta = other.separation.delta
-        self.separation.jumps = other.separation.jumps
         self.offsets = other.offsets
         self.detected_errors = other.detected_errors
 
@@ -215,11 +214,19 @@ class CentralMpc:
         V = to_axis_frame(np.array([s.vel for s in states]), theta)
         Acc = to_axis_frame(np.array([s.acc for s in states]), theta)
         if object_poses is not None and None not in object_poses:
-            measured_offset = np.array(torso_offset_in_object_frame(*object_poses))
-            self.separation.update(P[1] - P[0], measured_offset, t)
+            # Both separations in world axes: robot 2's torso in robot 1's torso frame
+            # (eq. 22), turned by robot 1's yaw (odometry measures it without drift). An
+            # offset between the robots' own frames is a world vector, which the axis
+            # frame turns with the pair.
+            yaw1 = float(np.asarray(com1, dtype=float)[2]) if np.size(com1) > 2 else theta
+            rx, ry, _ = relative_pose(*object_poses)
+            c, s_ = math.cos(yaw1), math.sin(yaw1)
+            measured = np.array([c * rx - s_ * ry, s_ * rx + c * ry])
+            self.separation.update(states[1].pos - states[0].pos, measured)
         # Solve where the torsos really are relative to each other: robot 1 moves +δ/2,
         # robot 2 −δ/2, with their ZMP references and bounds; the commands move back.
-        shift = np.array([0.5 * self.separation.delta, -0.5 * self.separation.delta])
+        delta = to_axis_frame(self.separation.delta, theta)
+        shift = np.array([0.5 * delta, -0.5 * delta])
         P = P + shift
         x_sag = np.array([P[0, 0], V[0, 0], Acc[0, 0], P[1, 0], V[1, 0], Acc[1, 0]])
         x_lat = np.array([P[0, 1], V[0, 1], Acc[0, 1], P[1, 1], V[1, 1], Acc[1, 1]])

@@ -3,15 +3,16 @@
 The MPC's state holds each robot's CoM in that robot's own odometric frame: the frame a
 robot's base is commanded in and its odometry measures in. A slip moves a robot and its feet
 in the world without moving that frame, so neither its odometry nor the MPC's prediction
-sees it; odometry drift adds a slow offset of the same kind. The torsos' relative position
-measured through the table by closed-loop kinematics (eqs. 21-22,
-:func:`common.geometry.torso_offset_in_object_frame`) sees both.
+sees it. The torsos' relative position measured through the table by closed-loop kinematics
+(eqs. 21-22, :func:`common.geometry.relative_pose`) does.
 
 :class:`SeparationOffset` estimates δ = (robot 2 − robot 1 in the MPC's state) − (the same
-measured through the table), m, in the carrying-axis frame (along, lateral). It treats δ
-as the MPC's state treats each robot's own innovation (section 8.1.2): a sudden change
-larger than ``mpc.jump_threshold`` is a detected relative position error and enters at
-once; the rest is tracked with time constant ``mpc.drift_time_constant``.
+measured through the table), m, in world axes: an offset between two robots' own frames is
+a world vector (a slip's), which stays put while the pair turns. δ follows the measurement
+through a low-pass of time constant ``mpc.separation_time_constant``, a slip included:
+the synchronization FSM (Fig. 7) closes a slip's gap with its steps within a few of them,
+while an MPC that took the whole stretch of the arms into its model at once would lean
+the pair back against it and open the gap further first.
 
 The coupled model (eqs. 8-14) and the Δx_c bounds (eq. 20) are about the real arms between
 the real torsos, so :class:`~services.central_mpc.controller.CentralMpc` solves with each
@@ -21,8 +22,6 @@ sees the measured Δx_c) and shifts the commands back into the robots' own frame
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from common.arrays import Array
@@ -31,27 +30,20 @@ from common.filters import low_pass, low_pass_gain
 
 
 class SeparationOffset:
-    """δ, m, carrying-axis frame (along, lateral); call :meth:`update` once per solve.
+    """δ, m, world axes (x, y); call :meth:`update` once per solve.
 
     Args:
-        cfg: the MPC's section (``jump_threshold``, m; ``drift_time_constant``, s).
+        cfg: the MPC's section (``separation_time_constant``, s).
         T: control period, s.
     """
 
     def __init__(self, cfg: MpcConfig, T: float) -> None:
-        self.jump_threshold = cfg.jump_threshold
-        self.gain = low_pass_gain(T, cfg.drift_time_constant)
+        self.gain = low_pass_gain(T, cfg.separation_time_constant)
         self.delta: Array = np.zeros(2)
-        self.jumps: list[tuple[float, Array]] = []
-        """(sim time s, change m) of every detected relative position error."""
 
-    def update(self, predicted: Array, measured: Array, t: float) -> Array:
+    def update(self, predicted: Array, measured: Array) -> Array:
         """δ after the separation ``predicted`` by the MPC's state and the one ``measured``
-        through the table (robot 2 − robot 1, along and across the axis, m) at sim time t."""
-        innovation = (np.asarray(predicted, dtype=float) - measured) - self.delta
-        if math.hypot(*innovation) > self.jump_threshold:
-            self.delta = self.delta + innovation
-            self.jumps.append((t, innovation.copy()))
-        else:
-            self.delta = low_pass(self.delta, self.delta + innovation, self.gain)
+        through the table (robot 2 − robot 1, world axes, m)."""
+        offset = np.asarray(predicted, dtype=float) - measured
+        self.delta = low_pass(self.delta, offset, self.gain)
         return self.delta
