@@ -33,6 +33,8 @@ COPY common common
 COPY services services
 COPY benchmarks benchmarks
 COPY reproduction reproduction
+COPY campaign campaign
+COPY campaigns campaigns
 COPY scenarios scenarios
 # tandem itself (the `tandem` command, its version in the run metadata): no index needed.
 RUN pip install --no-deps --no-build-isolation --no-index --no-cache-dir /app \

@@ -25,7 +25,8 @@ import msgspec
 import numpy as np
 
 from benchmarks.machine import machine_summary
-from common.config import Box, Cylinder, Scenario, WorldConfig, load_scenario
+from campaign.rooms import random_obstacles
+from common.config import Scenario, WorldConfig, load_scenario
 from services.planner.errors import PlanningError
 from services.planner.search import Planner
 
@@ -36,24 +37,8 @@ GOAL = (9.2, 9.2, math.pi / 2)
 def random_scenario(seed: int, n_obstacles: int = 30, size: float = 10.0) -> Scenario:
     """A 10 × 10 m world with seeded random obstacles, kept clear of start and goal."""
     rng = np.random.default_rng(seed)
-    obstacles: list[Box | Cylinder] = []
-    while len(obstacles) < n_obstacles:
-        x, y = rng.uniform(0.5, size - 0.5, 2)
-        if min(math.hypot(x - START[0], y - START[1]), math.hypot(x - GOAL[0], y - GOAL[1])) < 1.5:
-            continue
-        if rng.random() < 0.5:
-            sx, sy = rng.uniform(0.2, 0.8, 2)
-            obstacles.append(
-                Box(
-                    x=float(x),
-                    y=float(y),
-                    yaw=float(rng.uniform(-math.pi, math.pi)),
-                    size_x=float(sx),
-                    size_y=float(sy),
-                )
-            )
-        else:
-            obstacles.append(Cylinder(x=float(x), y=float(y), radius=float(rng.uniform(0.1, 0.35))))
+    clear = (START[:2], GOAL[:2])
+    obstacles = random_obstacles(rng, n_obstacles, size, size, clear, clearance=1.5, border=0.5)
     # The default scenario's pair and table (L = 0.8 m), on the random world.
     base = load_scenario()
     world = WorldConfig(size_x=size, size_y=size, obstacles=obstacles, table=base.world.table)

@@ -21,6 +21,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "sim": ("services.simulator.service", "the MuJoCo simulator"),
     "reproduce": ("reproduction.figures", "reproduce a figure of the paper"),
     "bench": ("benchmarks.run", "run a benchmark"),
+    "campaign": ("campaign.command", "run random trials of a distribution; success rate"),
 }
 
 

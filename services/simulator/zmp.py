@@ -125,3 +125,34 @@ def split_normal_force(
     t = ((zmp[0] - ax) * dx + (zmp[1] - ay) * dy) / max(dx * dx + dy * dy, 1e-12)
     t = min(max(float(t), 0.0), 1.0)
     return [f_total * (1.0 - t), f_total * t]
+
+
+def _segment_distance(p: Vec2, a: Sequence[float], b: Sequence[float]) -> float:
+    """Euclidean distance from ``p`` to the segment a-b, m."""
+    ex, ey = b[0] - a[0], b[1] - a[1]
+    length2 = ex * ex + ey * ey
+    t = 0.0 if length2 <= 0.0 else ((p[0] - a[0]) * ex + (p[1] - a[1]) * ey) / length2
+    t = min(max(t, 0.0), 1.0)
+    return math.hypot(p[0] - a[0] - t * ex, p[1] - a[1] - t * ey)
+
+
+def polygon_margin(point: Sequence[float], hull: Sequence[Sequence[float]]) -> float:
+    """Signed distance from ``point`` to the edge of the counter-clockwise convex ``hull``, m:
+    positive inside (the distance to the nearest edge), negative outside (minus the distance
+    to the polygon), −inf for an empty hull. A hull of one or two points (no area) counts as
+    outside everywhere: the margin is minus the distance to that point or segment."""
+    n = len(hull)
+    if n == 0:
+        return -math.inf
+    p = (float(point[0]), float(point[1]))
+    if n < 3:
+        return -_segment_distance(p, hull[0], hull[-1])
+    if inside_polygon(p, hull):
+        inside = math.inf
+        for i in range(n):
+            ax, ay = hull[i][0], hull[i][1]
+            bx, by = hull[(i + 1) % n][0], hull[(i + 1) % n][1]
+            ex, ey = bx - ax, by - ay
+            inside = min(inside, (ex * (p[1] - ay) - ey * (p[0] - ax)) / math.hypot(ex, ey))
+        return inside
+    return -min(_segment_distance(p, hull[i], hull[(i + 1) % n]) for i in range(n))

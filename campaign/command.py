@@ -1,0 +1,132 @@
+"""``tandem campaign SPEC.toml``: sample trials, run them, write the table and the summary.
+
+    tandem campaign SPEC.toml [--trials N] [--workers W] [--engine local|ray]
+                              [--address ADDR] [--out DIR] [--seed S] [--no-plot]
+    tandem campaign SPEC.toml --replay SEED [--out DIR] [-- UP_OPTIONS...]
+
+Trials have the seeds 0 … N−1; ``--replay SEED`` runs that trial of the same spec and
+campaign seed as a recorded deployment. Output (``--out``, default
+``runs/campaign-<name>-<seed>``): ``trials.csv``, ``summary.json``, ``summary.md``,
+``worst_margins.json`` (the 5 worst trials' per-tick ZMP margin) and the plots.
+"""
+
+from __future__ import annotations
+
+import argparse
+import heapq
+import json
+import math
+import platform
+import time
+from pathlib import Path
+
+from campaign import engines, plots, report
+from campaign.progress import Progress
+from campaign.spec import CampaignSpec, load_spec
+from campaign.stats import summarize
+from campaign.trial import TrialResult
+
+WORST_KEPT = 5
+"""Trials whose per-tick ZMP margin series is kept (the smallest minimum margins)."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="tandem campaign", description=__doc__.splitlines()[0])
+    ap.add_argument("spec", type=Path, help="campaign spec (TOML, e.g. campaigns/standard.toml)")
+    ap.add_argument("--trials", type=int, help="number of trials (default: the spec's)")
+    ap.add_argument("--seed", type=int, help="campaign seed (default: the spec's)")
+    ap.add_argument("--workers", type=int, default=1, help="local worker processes or Ray CPUs")
+    ap.add_argument("--engine", choices=("local", "ray"), default="local")
+    ap.add_argument("--address", help="Ray cluster address host:port (default: a local Ray)")
+    ap.add_argument("--out", type=Path, help="output folder")
+    ap.add_argument("--no-plot", action="store_true", help="skip the PNG figures")
+    ap.add_argument("--replay", type=int, metavar="SEED", help="run one trial as a deployment")
+    ap.add_argument("up_args", nargs="*", help="after --: extra options of tandem up (--replay)")
+    return ap
+
+
+def trial_results(
+    spec: CampaignSpec, seed: int, seeds: list[int], engine: str, workers: int, address: str | None
+) -> list[TrialResult]:
+    """Run the trials on an engine; results in any order, the progress line as they come."""
+    if engine == "ray":
+        stream = engines.run_ray(spec, seed, seeds, address, workers)
+    else:
+        stream = engines.run_local(spec, seed, seeds, workers)
+    progress = Progress(len(seeds))
+    results = []
+    for result in stream:
+        row = result.row
+        progress.update(bool(row["success"]), int(row["trial_seed"]), str(row["first_failure"]))
+        results.append(result)
+    return results
+
+
+def _worst(results: list[TrialResult]) -> dict[int, list[float]]:
+    def key(r: TrialResult) -> float:
+        m = min(
+            float(r.row.get("zmp_margin_min_1", math.nan)),
+            float(r.row.get("zmp_margin_min_2", math.nan)),
+        )
+        return math.inf if math.isnan(m) else m
+
+    ran = [r for r in results if r.margin_series]
+    return {
+        int(r.row["trial_seed"]): r.margin_series for r in heapq.nsmallest(WORST_KEPT, ran, key)
+    }
+
+
+def write_outputs(
+    out: Path, spec: CampaignSpec, seed: int, results: list[TrialResult], meta: dict, plot: bool
+) -> dict:
+    """Every output file of a campaign; returns the summary."""
+    out.mkdir(parents=True, exist_ok=True)
+    rows = sorted((r.row for r in results), key=lambda r: int(r["trial_seed"]))
+    report.write_rows(out / report.TRIALS_CSV, rows)
+    summary = {**summarize(rows), "spec": spec.name, "campaign_seed": seed, **meta}
+    header = f"Campaign `{spec.name}`, campaign seed {seed}, {len(rows)} trials.\n"
+    report.write_summary(out, summary, header)
+    worst = _worst(results)
+    (out / "worst_margins.json").write_text(json.dumps({str(k): v for k, v in worst.items()}))
+    if plot and rows:
+        plots.plot_success(rows, out / "success_by_parameter.png")
+        if worst:
+            plots.plot_worst_margins(worst, 1.0 / 60.0, out / "worst_zmp_margins.png")
+    return summary
+
+
+def run(args: argparse.Namespace) -> int:
+    spec = load_spec(args.spec)
+    seed = spec.seed if args.seed is None else args.seed
+    out = args.out or Path("runs") / f"campaign-{spec.name}-{seed}"
+    if args.replay is not None:
+        from campaign.replay import replay
+
+        return replay(spec, seed, args.replay, out, args.up_args)
+    n = spec.trials if args.trials is None else args.trials
+    t0 = time.monotonic()
+    results = trial_results(spec, seed, list(range(n)), args.engine, args.workers, args.address)
+    wall = time.monotonic() - t0
+    meta = {
+        "engine": args.engine,
+        "workers": args.workers,
+        "wall_s": wall,
+        "trials_per_hour": 3600.0 * n / wall if wall > 0 else math.nan,
+        "python": platform.python_version(),
+    }
+    summary = write_outputs(out, spec, seed, results, meta, not args.no_plot)
+    lo, hi = summary["wilson_95"]
+    print(
+        f"campaign {spec.name}: {summary['successes']}/{n} succeeded "
+        f"({100 * summary['success_rate']:.1f} %, 95 % CI {100 * lo:.1f}–{100 * hi:.1f} %) "
+        f"in {wall:.0f} s; {out}"
+    )
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run(build_parser().parse_args(argv))
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
