@@ -1,0 +1,250 @@
+"""``tandem campaign`` (issue 17): sampling, one trial, scoring, the files, replay, engines.
+
+Real composition and real MuJoCo throughout. The default suite runs a few short trials; the
+``slow`` ones run the CI smoke campaign (30 trials, 2 workers), the Ray engine against a
+``ray start --head`` cluster, and one replay as a full deployment.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import subprocess
+import sys
+import tomllib
+
+import msgspec
+import pytest
+
+from campaign import command, report
+from campaign.outcome import FAILURE_CLASSES, Outcome, failures
+from campaign.replay import write_trial_scenario
+from campaign.sample import sample_trial
+from campaign.spec import CAMPAIGN_DIR, load_spec
+from campaign.stats import summarize, wilson_interval
+from campaign.trial import run_trial
+from common.config import ConfigError, load_scenario
+from common.net import free_port
+
+ROOT = CAMPAIGN_DIR.parent
+SMOKE = CAMPAIGN_DIR / "smoke.toml"
+SMOKE_RATE_MEASURED = 1.0
+"""The smoke campaign's success rate measured on 2026-12-16 (30/30, campaign seed 0)."""
+SMOKE_RATE_MARGIN = 0.1
+"""Allowed drop below the measured rate: 3 of 30 trials (a behaviour change that fails more
+than that on these easy trials is a regression, not noise: the trials are deterministic)."""
+
+
+@pytest.fixture(scope="module")
+def short_spec():
+    """The smoke spec with even shorter walks and a slip, a push and a dropout in each."""
+    spec = load_spec(SMOKE)
+    route = msgspec.structs.replace(spec.route, distance=(0.1, 0.15), max_plan_s=15.0)
+    f = spec.faults
+    faults = msgspec.structs.replace(
+        f,
+        slip=msgspec.structs.replace(f.slip, count=(1, 1)),
+        push=msgspec.structs.replace(f.push, count=(1, 1)),
+        dropout=msgspec.structs.replace(f.dropout, count=(1, 1)),
+    )
+    return msgspec.structs.replace(spec, route=route, faults=faults, settle_s=1.0)
+
+
+@pytest.fixture(scope="module")
+def two_results(short_spec):
+    return [run_trial(short_spec, 7, seed) for seed in (0, 1)]
+
+
+def test_sampling_is_a_pure_function_of_the_campaign_and_trial_seeds(short_spec) -> None:
+    a = sample_trial(short_spec, 7, 3)
+    b = sample_trial(short_spec, 7, 3)
+    assert a.scenario == b.scenario and a.params == b.params
+    other_trial = sample_trial(short_spec, 7, 4)
+    other_campaign = sample_trial(short_spec, 8, 3)
+    assert other_trial.params != a.params
+    assert other_campaign.params != a.params
+    kinds = sorted(f.kind for f in a.scenario.world.faults)
+    assert kinds == ["dropout", "push", "slip"]
+    # The model knows the table, not the payload; the hands stay at the table's ends.
+    s = a.scenario
+    assert s.model.m0 == s.world.table.mass
+    assert pytest.approx(s.world.table.length + 0.2) == s.model.L
+
+
+def test_a_trial_run_twice_gives_the_identical_row(short_spec, two_results) -> None:
+    again = run_trial(short_spec, 7, 0)
+    assert again.row == two_results[0].row
+    assert again.margin_series == two_results[0].margin_series
+    assert two_results[0].row["exception"] == ""
+    assert two_results[0].row["ticks"] > 0
+
+
+def test_the_wilson_interval_matches_the_closed_form() -> None:
+    lo, hi = wilson_interval(8, 10)
+    assert (lo, hi) == pytest.approx((0.4902, 0.9433), abs=1e-4)
+    assert wilson_interval(0, 10) == pytest.approx((0.0, 0.2775), abs=1e-4)
+    assert wilson_interval(10, 10) == pytest.approx((0.7225, 1.0), abs=1e-4)
+    assert wilson_interval(0, 0) == (0.0, 1.0)
+
+
+def _good() -> Outcome:
+    return Outcome(
+        goal_error_m=0.01,
+        goal_error_rad=0.01,
+        zmp_in_support=(1.0, 0.995),
+        zmp_margin_min=(0.02, 0.01),
+        collision_ticks=0,
+        distance_error_max=0.03,
+        fsm_states=(1, 4),
+        fsm_final=(1, 1),
+        ticks=100,
+    )
+
+
+def test_failure_classes_of_a_hand_built_outcome() -> None:
+    s = load_scenario()
+    assert failures(s, _good()) == []
+    bad = _good()
+    bad.goal_error_rad = 0.2  # heading off: goal missed
+    bad.zmp_in_support = (1.0, 0.98)  # robot 2 below 99 %
+    bad.collision_ticks = 3
+    bad.distance_error_max = s.arm.hand_range + 0.001
+    bad.fsm_final = (1, 4)
+    assert failures(s, bad) == list(FAILURE_CLASSES[:5])
+    raised = _good()
+    raised.exception = "MpcSolveError: infeasible"
+    assert failures(s, raised) == ["exception"]
+    assert failures(s, Outcome()) != []  # nothing measured is not a success
+
+
+def test_the_table_and_summaries_read_back(tmp_path, short_spec, two_results) -> None:
+    # A hand-made failing row beside the two real ones.
+    fake = dict(two_results[1].row, trial_seed=9, success=0, failures="collision;fsm_stuck")
+    fake["first_failure"] = "collision"
+    results = [*two_results, type(two_results[0])(fake, [])]
+    summary = command.write_outputs(tmp_path, short_spec, 7, results, {"engine": "local"}, True)
+    rows = report.read_rows(tmp_path / report.TRIALS_CSV)
+    assert [r["trial_seed"] for r in rows] == [0, 1, 9]
+    for got, want in zip(rows, [two_results[0].row, two_results[1].row, fake], strict=True):
+        assert {k: str(v) for k, v in got.items()} == {k: report._cell(v) for k, v in want.items()}
+        for k, v in want.items():  # floats exactly
+            if isinstance(v, float) and not math.isnan(v):
+                assert got[k] == v
+    back = json.loads((tmp_path / report.SUMMARY_JSON).read_text())
+    assert back == json.loads(json.dumps(summary))
+    assert back["trials"] == 3 and back["failures"]["collision"]["seeds"] == [9]
+    assert back["failures"]["fsm_stuck"] == {"count": 1, "first": 0, "seeds": [9]}
+    md = (tmp_path / report.SUMMARY_MD).read_text()
+    assert "| collision | 1 | 1 | 9 |" in md
+    assert (tmp_path / "success_by_parameter.png").stat().st_size > 0
+    assert (tmp_path / "worst_zmp_margins.png").stat().st_size > 0
+    assert set(json.loads((tmp_path / "worst_margins.json").read_text())) == {"0", "1"}
+
+
+def test_summarize_counts_every_class_and_the_first_class_once() -> None:
+    rows = [
+        {"trial_seed": 0, "success": 1, "failures": "", "first_failure": ""},
+        {
+            "trial_seed": 1,
+            "success": 0,
+            "failures": "goal_missed;fsm_stuck",
+            "first_failure": "goal_missed",
+        },
+        {"trial_seed": 2, "success": 0, "failures": "fsm_stuck", "first_failure": "fsm_stuck"},
+    ]
+    s = summarize(rows)
+    assert s["success_rate"] == pytest.approx(1 / 3)
+    assert s["failures"]["fsm_stuck"] == {"count": 2, "first": 1, "seeds": [1, 2]}
+    assert s["failures"]["goal_missed"] == {"count": 1, "first": 1, "seeds": [1]}
+
+
+def test_replay_writes_the_trials_scenario_with_its_faults(tmp_path, short_spec) -> None:
+    path = write_trial_scenario(short_spec, 7, 3, tmp_path)
+    loaded = load_scenario(path)
+    assert loaded == sample_trial(short_spec, 7, 3).scenario
+    assert len(tomllib.loads(path.read_text())["world"]["faults"]) == 3
+
+
+def test_a_spec_with_a_reversed_range_or_an_unknown_key_is_refused(tmp_path) -> None:
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[load]\npayload = [2.0, 1.0]\n")
+    with pytest.raises(ConfigError, match="payload"):
+        load_spec(bad)
+    bad.write_text("[load]\npayload = [0.0, 3.0]\n")  # above the paper's 2.23 kg
+    with pytest.raises(ConfigError, match="payload"):
+        load_spec(bad)
+    bad.write_text("[room]\nsize = [2.0, 3.0]\n")
+    with pytest.raises(ConfigError, match="size"):
+        load_spec(bad)
+    for name in ("smoke", "standard"):
+        load_spec(CAMPAIGN_DIR / f"{name}.toml")
+
+
+# -- slow: the CI smoke campaign, the Ray engine, a replay as a deployment --------------------
+
+
+def _env() -> dict[str, str]:
+    return {**os.environ, "PYTHONPATH": str(ROOT)}
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(900)
+def test_smoke_campaign_success_rate_does_not_drop(tmp_path) -> None:
+    out = tmp_path / "smoke"
+    argv = [str(SMOKE), "--trials", "30", "--workers", "2", "--out", str(out), "--no-plot"]
+    assert command.main(argv) == 0
+    summary = json.loads((out / report.SUMMARY_JSON).read_text())
+    assert summary["trials"] == 30
+    assert summary["success_rate"] >= SMOKE_RATE_MEASURED - SMOKE_RATE_MARGIN, summary
+
+
+def _ray_cli() -> str:
+    ray = shutil.which("ray", path=os.path.dirname(sys.executable))
+    if ray is None:
+        pytest.skip("ray is not installed (pip install -e .[dev])")
+    return ray
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(900)
+def test_the_ray_engine_gives_the_local_engines_rows(tmp_path) -> None:
+    ray = _ray_cli()
+    port = free_port()
+    env = {**_env(), "RAY_TMPDIR": str(tmp_path / "ray")}
+    (tmp_path / "ray").mkdir()
+    start = [
+        ray, "start", "--head", f"--port={port}", "--node-ip-address=127.0.0.1",
+        "--num-cpus=2", "--include-dashboard=false", f"--temp-dir={tmp_path / 'ray'}",
+    ]  # fmt: skip
+    subprocess.run(start, env=env, cwd=tmp_path, check=True, timeout=180, capture_output=True)
+    try:
+        ray_out, local_out = tmp_path / "ray-out", tmp_path / "local-out"
+        common = [str(SMOKE), "--trials", "4", "--no-plot"]
+        cli = [sys.executable, "-m", "common.cli", "campaign", *common]
+        subprocess.run(
+            [*cli, "--engine", "ray", "--address", f"127.0.0.1:{port}", "--out", str(ray_out)],
+            env=env, cwd=ROOT, check=True, timeout=600,
+        )  # fmt: skip
+        assert command.main([*common, "--workers", "2", "--out", str(local_out)]) == 0
+        got = (ray_out / report.TRIALS_CSV).read_text()
+        assert got == (local_out / report.TRIALS_CSV).read_text()
+        assert len(report.read_rows(ray_out / report.TRIALS_CSV)) == 4
+    finally:
+        subprocess.run([ray, "stop", "--force"], env=env, timeout=120, capture_output=True)
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(900)
+def test_a_replayed_trial_runs_as_a_recorded_deployment(tmp_path, short_spec) -> None:
+    spec_path = tmp_path / "short.toml"
+    from campaign.toml_out import dumps
+
+    spec_path.write_text(dumps(msgspec.to_builtins(short_spec)))
+    out = tmp_path / "replay"
+    argv = [sys.executable, "-m", "common.cli", "campaign", str(spec_path), "--seed", "7"]
+    argv += ["--replay", "0", "--out", str(out), "--", "--port", str(free_port()), "--quiet"]
+    subprocess.run(argv, env=_env(), cwd=ROOT, check=True, timeout=600)
+    assert load_scenario(out / "smoke-7-0.toml").world.faults
+    assert list(out.rglob("*.mcap"))
