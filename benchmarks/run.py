@@ -1,6 +1,6 @@
 """``tandem bench NAME [options]``: run one benchmark (each prints its figures and a peer ratio).
 
-Names: bus, recorder, mpc, planner, sim, agent, deployment, realtime.
+Names: bus, recorder, mpc, planner, sim, agent, deployment, realtime, campaign.
 """
 
 from __future__ import annotations
@@ -17,6 +17,7 @@ BENCHMARKS = {
     "agent": "benchmarks.bench_agent",
     "deployment": "benchmarks.bench_deployment",
     "realtime": "benchmarks.bench_realtime",
+    "campaign": "benchmarks.bench_campaign",
 }
 
 

@@ -7,3 +7,7 @@ composition (:class:`common.loop.Composition`), scored from the truth
 (:mod:`campaign.outcome`). The engines (:mod:`campaign.engines`) run trials in worker
 processes or as Ray tasks; :mod:`campaign.report` writes the table, the summary and the plots.
 """
+
+from campaign import threads
+
+threads.pin()

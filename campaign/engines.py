@@ -13,32 +13,33 @@ from collections.abc import Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
+from campaign import threads
 from campaign.spec import CampaignSpec
 from campaign.trial import TrialResult, run_trial
 
 REPO_ROOT = str(Path(__file__).resolve().parent.parent)
 """On every worker's PYTHONPATH, so a worker imports this checkout's ``campaign``."""
-SINGLE_THREADED = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
-"""One BLAS thread per worker: W workers on W cores, not W × cores threads."""
 
 
 def _worker_env() -> dict[str, str]:
     path = os.environ.get("PYTHONPATH", "")
     paths = [REPO_ROOT, *[p for p in path.split(os.pathsep) if p and p != REPO_ROOT]]
-    return {**SINGLE_THREADED, "PYTHONPATH": os.pathsep.join(paths)}
+    return {**threads.SINGLE_THREADED, "PYTHONPATH": os.pathsep.join(paths)}
 
 
 def run_local(
     spec: CampaignSpec, campaign_seed: int, seeds: Sequence[int], workers: int
 ) -> Iterator[TrialResult]:
-    """Trials in ``workers`` fresh (spawned) processes; ``workers = 1`` runs them here."""
-    if workers <= 1:
+    """Trials in ``workers`` fresh (spawned) processes; ``workers = 1`` runs them here, unless
+    this process's BLAS was loaded multithreaded (:mod:`campaign.threads`): then in one
+    worker process, so that the rows are the same as every other engine's."""
+    if workers <= 1 and threads.in_effect:
         for seed in seeds:
             yield run_trial(spec, campaign_seed, seed)
         return
     os.environ.update(_worker_env())  # inherited by the spawned workers
     context = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
+    with ProcessPoolExecutor(max_workers=max(1, workers), mp_context=context) as pool:
         futures = [pool.submit(run_trial, spec, campaign_seed, s) for s in seeds]
         try:
             for future in as_completed(futures):
