@@ -17,6 +17,7 @@ import heapq
 import json
 import math
 import platform
+import sys
 import time
 from pathlib import Path
 
@@ -41,7 +42,6 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--out", type=Path, help="output folder")
     ap.add_argument("--no-plot", action="store_true", help="skip the PNG figures")
     ap.add_argument("--replay", type=int, metavar="SEED", help="run one trial as a deployment")
-    ap.add_argument("up_args", nargs="*", help="after --: extra options of tandem up (--replay)")
     return ap
 
 
@@ -95,14 +95,16 @@ def write_outputs(
     return summary
 
 
-def run(args: argparse.Namespace) -> int:
+def run(args: argparse.Namespace, up_args: list[str] | None = None) -> int:
+    """Run the campaign (or, with ``--replay``, one trial as a deployment with ``up_args``
+    passed on to ``tandem up``)."""
     spec = load_spec(args.spec)
     seed = spec.seed if args.seed is None else args.seed
     out = args.out or Path("runs") / f"campaign-{spec.name}-{seed}"
     if args.replay is not None:
         from campaign.replay import replay
 
-        return replay(spec, seed, args.replay, out, args.up_args)
+        return replay(spec, seed, args.replay, out, up_args or [])
     n = spec.trials if args.trials is None else args.trials
     t0 = time.monotonic()
     results = trial_results(spec, seed, list(range(n)), args.engine, args.workers, args.address)
@@ -125,7 +127,12 @@ def run(args: argparse.Namespace) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    return run(build_parser().parse_args(argv))
+    args = list(sys.argv[1:] if argv is None else argv)
+    up_args: list[str] = []
+    if "--" in args:  # everything after -- goes to tandem up (with --replay)
+        cut = args.index("--")
+        args, up_args = args[:cut], args[cut + 1 :]
+    return run(build_parser().parse_args(args), up_args)
 
 
 if __name__ == "__main__":
