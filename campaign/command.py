@@ -45,48 +45,69 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
+def min_margin(row: dict) -> float:
+    """A row's smallest ZMP margin of both robots, m (+inf for a trial that never ran)."""
+    m = min(
+        float(row.get("zmp_margin_min_1", math.nan)), float(row.get("zmp_margin_min_2", math.nan))
+    )
+    return math.inf if math.isnan(m) else m
+
+
+class Worst:
+    """The :data:`WORST_KEPT` per-tick margin series of the smallest minimum margins so far;
+    every other trial's series is dropped as it arrives."""
+
+    def __init__(self) -> None:
+        self._heap: list[tuple[float, int, list[float]]] = []
+        """(−min margin, −seed, series): the root is the best of the kept."""
+
+    def offer(self, result: TrialResult) -> None:
+        if not result.margin_series:
+            return
+        item = (-min_margin(result.row), -int(result.row["trial_seed"]), result.margin_series)
+        if len(self._heap) < WORST_KEPT:
+            heapq.heappush(self._heap, item)
+        elif item[:2] > self._heap[0][:2]:
+            heapq.heapreplace(self._heap, item)
+
+    def series(self) -> dict[int, list[float]]:
+        return {-seed: s for _, seed, s in sorted(self._heap, reverse=True)}
+
+
 def trial_results(
     spec: CampaignSpec, seed: int, seeds: list[int], engine: str, workers: int, address: str | None
-) -> list[TrialResult]:
-    """Run the trials on an engine; results in any order, the progress line as they come."""
+) -> tuple[list[dict], dict[int, list[float]]]:
+    """Run the trials on an engine, the progress line as they come: the rows by trial seed,
+    and the worst trials' margin series."""
     if engine == "ray":
         stream = engines.run_ray(spec, seed, seeds, address, workers)
     else:
         stream = engines.run_local(spec, seed, seeds, workers)
     progress = Progress(len(seeds))
-    results = []
+    rows, worst = [], Worst()
     for result in stream:
         row = result.row
         progress.update(bool(row["success"]), int(row["trial_seed"]), str(row["first_failure"]))
-        results.append(result)
-    return results
-
-
-def _worst(results: list[TrialResult]) -> dict[int, list[float]]:
-    def key(r: TrialResult) -> float:
-        m = min(
-            float(r.row.get("zmp_margin_min_1", math.nan)),
-            float(r.row.get("zmp_margin_min_2", math.nan)),
-        )
-        return math.inf if math.isnan(m) else m
-
-    ran = [r for r in results if r.margin_series]
-    return {
-        int(r.row["trial_seed"]): r.margin_series for r in heapq.nsmallest(WORST_KEPT, ran, key)
-    }
+        rows.append(row)
+        worst.offer(result)
+    return sorted(rows, key=lambda r: int(r["trial_seed"])), worst.series()
 
 
 def write_outputs(
-    out: Path, spec: CampaignSpec, seed: int, results: list[TrialResult], meta: dict, plot: bool
+    out: Path,
+    spec: CampaignSpec,
+    seed: int,
+    rows: list[dict],
+    worst: dict[int, list[float]],
+    meta: dict,
+    plot: bool,
 ) -> dict:
     """Every output file of a campaign; returns the summary."""
     out.mkdir(parents=True, exist_ok=True)
-    rows = sorted((r.row for r in results), key=lambda r: int(r["trial_seed"]))
     report.write_rows(out / report.TRIALS_CSV, rows)
     summary = {**summarize(rows), "spec": spec.name, "campaign_seed": seed, **meta}
     header = f"Campaign `{spec.name}`, campaign seed {seed}, {len(rows)} trials.\n"
     report.write_summary(out, summary, header)
-    worst = _worst(results)
     (out / "worst_margins.json").write_text(json.dumps({str(k): v for k, v in worst.items()}))
     if plot and rows:
         plots.plot_success(rows, out / "success_by_parameter.png")
@@ -107,7 +128,7 @@ def run(args: argparse.Namespace, up_args: list[str] | None = None) -> int:
         return replay(spec, seed, args.replay, out, up_args or [])
     n = spec.trials if args.trials is None else args.trials
     t0 = time.monotonic()
-    results = trial_results(spec, seed, list(range(n)), args.engine, args.workers, args.address)
+    rows, worst = trial_results(spec, seed, list(range(n)), args.engine, args.workers, args.address)
     wall = time.monotonic() - t0
     meta = {
         "engine": args.engine,
@@ -116,7 +137,7 @@ def run(args: argparse.Namespace, up_args: list[str] | None = None) -> int:
         "trials_per_hour": 3600.0 * n / wall if wall > 0 else math.nan,
         "python": platform.python_version(),
     }
-    summary = write_outputs(out, spec, seed, results, meta, not args.no_plot)
+    summary = write_outputs(out, spec, seed, rows, worst, meta, not args.no_plot)
     lo, hi = summary["wilson_95"]
     print(
         f"campaign {spec.name}: {summary['successes']}/{n} succeeded "

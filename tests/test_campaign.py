@@ -24,7 +24,7 @@ from campaign.replay import write_trial_scenario
 from campaign.sample import sample_trial
 from campaign.spec import CAMPAIGN_DIR, load_spec
 from campaign.stats import summarize, wilson_interval
-from campaign.trial import run_trial
+from campaign.trial import TrialResult, run_trial
 from common.config import ConfigError, load_scenario
 from common.net import free_port
 
@@ -123,8 +123,13 @@ def test_the_table_and_summaries_read_back(tmp_path, short_spec, two_results) ->
     # A hand-made failing row beside the two real ones.
     fake = dict(two_results[1].row, trial_seed=9, success=0, failures="collision;fsm_stuck")
     fake["first_failure"] = "collision"
-    results = [*two_results, type(two_results[0])(fake, [])]
-    summary = command.write_outputs(tmp_path, short_spec, 7, results, {"engine": "local"}, True)
+    worst = command.Worst()
+    for result in [*two_results, TrialResult(fake, [])]:
+        worst.offer(result)
+    rows = [two_results[0].row, two_results[1].row, fake]
+    summary = command.write_outputs(
+        tmp_path, short_spec, 7, rows, worst.series(), {"engine": "local"}, True
+    )
     rows = report.read_rows(tmp_path / report.TRIALS_CSV)
     assert [r["trial_seed"] for r in rows] == [0, 1, 9]
     for got, want in zip(rows, [two_results[0].row, two_results[1].row, fake], strict=True):
@@ -141,6 +146,14 @@ def test_the_table_and_summaries_read_back(tmp_path, short_spec, two_results) ->
     assert (tmp_path / "success_by_parameter.png").stat().st_size > 0
     assert (tmp_path / "worst_zmp_margins.png").stat().st_size > 0
     assert set(json.loads((tmp_path / "worst_margins.json").read_text())) == {"0", "1"}
+
+
+def test_only_the_worst_trials_margin_series_are_kept() -> None:
+    worst = command.Worst()
+    for seed, margin in enumerate([0.03, -0.01, 0.02, 0.05, 0.0, 0.01, 0.04]):
+        row = {"trial_seed": seed, "zmp_margin_min_1": margin, "zmp_margin_min_2": 0.1}
+        worst.offer(TrialResult(row, [margin]))
+    assert list(worst.series()) == [1, 4, 5, 2, 0]  # smallest minimum margin first
 
 
 def test_summarize_counts_every_class_and_the_first_class_once() -> None:
