@@ -7,13 +7,19 @@ Real composition and real MuJoCo throughout. The default suite runs a few short 
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
 import shutil
+import signal
 import subprocess
 import sys
+import tempfile
+import time
 import tomllib
+from collections.abc import Iterator
+from pathlib import Path
 
 import msgspec
 import pytest
@@ -26,7 +32,7 @@ from campaign.spec import CAMPAIGN_DIR, load_spec
 from campaign.stats import summarize, wilson_interval
 from campaign.trial import TrialResult, run_trial
 from common.config import ConfigError, load_scenario
-from common.net import free_port
+from common.net import free_port, port_open
 
 ROOT = CAMPAIGN_DIR.parent
 SMOKE = CAMPAIGN_DIR / "smoke.toml"
@@ -220,19 +226,46 @@ def _ray_cli() -> str:
     return ray
 
 
+@contextlib.contextmanager
+def _ray_head(ray: str, port: int, env: dict[str, str]) -> Iterator[None]:
+    """``ray start --head --block`` on 127.0.0.1:port in its own process group and a short
+    temp dir (Ray's socket paths must stay under 108 characters). Teardown ends that group
+    only (SIGTERM, then SIGKILL): ``ray stop`` would end every Ray on the machine."""
+    tmp = tempfile.mkdtemp(prefix="tray", dir="/tmp")
+    argv = [
+        ray, "start", "--head", "--block", f"--port={port}", "--node-ip-address=127.0.0.1",
+        "--num-cpus=2", "--include-dashboard=false", f"--temp-dir={tmp}",
+    ]  # fmt: skip
+    log = open(os.path.join(tmp, "ray-start.log"), "wb")  # noqa: SIM115
+    head = subprocess.Popen(argv, env=env, cwd=tmp, stdout=log, stderr=subprocess.STDOUT,
+                            start_new_session=True)  # fmt: skip
+    try:
+        deadline = time.monotonic() + 120.0
+        while not port_open(port):
+            assert head.poll() is None, Path(log.name).read_text(errors="replace")
+            assert time.monotonic() < deadline, "ray start --head did not listen in 120 s"
+            time.sleep(0.5)
+        yield
+    finally:
+        for sig, wait in ((signal.SIGTERM, 60.0), (signal.SIGKILL, 30.0)):
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(head.pid, sig)
+            try:
+                head.wait(wait)
+                break
+            except subprocess.TimeoutExpired:
+                continue
+        log.close()
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
 @pytest.mark.slow
 @pytest.mark.timeout(900)
 def test_the_ray_engine_gives_the_local_engines_rows(tmp_path) -> None:
     ray = _ray_cli()
     port = free_port()
-    env = {**_env(), "RAY_TMPDIR": str(tmp_path / "ray")}
-    (tmp_path / "ray").mkdir()
-    start = [
-        ray, "start", "--head", f"--port={port}", "--node-ip-address=127.0.0.1",
-        "--num-cpus=2", "--include-dashboard=false", f"--temp-dir={tmp_path / 'ray'}",
-    ]  # fmt: skip
-    subprocess.run(start, env=env, cwd=tmp_path, check=True, timeout=180, capture_output=True)
-    try:
+    env = _env()
+    with _ray_head(ray, port, env):
         ray_out, local_out = tmp_path / "ray-out", tmp_path / "local-out"
         common = [str(SMOKE), "--trials", "4", "--no-plot"]
         cli = [sys.executable, "-m", "common.cli", "campaign", *common]
@@ -240,12 +273,10 @@ def test_the_ray_engine_gives_the_local_engines_rows(tmp_path) -> None:
             [*cli, "--engine", "ray", "--address", f"127.0.0.1:{port}", "--out", str(ray_out)],
             env=env, cwd=ROOT, check=True, timeout=600,
         )  # fmt: skip
-        assert command.main([*common, "--workers", "2", "--out", str(local_out)]) == 0
-        got = (ray_out / report.TRIALS_CSV).read_text()
-        assert got == (local_out / report.TRIALS_CSV).read_text()
-        assert len(report.read_rows(ray_out / report.TRIALS_CSV)) == 4
-    finally:
-        subprocess.run([ray, "stop", "--force"], env=env, timeout=120, capture_output=True)
+    assert command.main([*common, "--workers", "2", "--out", str(local_out)]) == 0
+    got = (ray_out / report.TRIALS_CSV).read_text()
+    assert got == (local_out / report.TRIALS_CSV).read_text()
+    assert len(report.read_rows(ray_out / report.TRIALS_CSV)) == 4
 
 
 @pytest.mark.slow
