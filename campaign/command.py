@@ -78,18 +78,23 @@ def trial_results(
     spec: CampaignSpec, seed: int, seeds: list[int], engine: str, workers: int, address: str | None
 ) -> tuple[list[dict], dict[int, list[float]]]:
     """Run the trials on an engine, the progress line as they come: the rows by trial seed,
-    and the worst trials' margin series."""
+    and the worst trials' margin series. An interrupt (SIGINT) ends the run early with the
+    trials done so far (their seeds are in the rows; the summary counts only those)."""
     if engine == "ray":
         stream = engines.run_ray(spec, seed, seeds, address, workers)
     else:
         stream = engines.run_local(spec, seed, seeds, workers)
     progress = Progress(len(seeds))
     rows, worst = [], Worst()
-    for result in stream:
-        row = result.row
-        progress.update(bool(row["success"]), int(row["trial_seed"]), str(row["first_failure"]))
-        rows.append(row)
-        worst.offer(result)
+    try:
+        for result in stream:
+            row = result.row
+            progress.update(bool(row["success"]), int(row["trial_seed"]), str(row["first_failure"]))
+            rows.append(row)
+            worst.offer(result)
+    except KeyboardInterrupt:  # Ctrl-C: the table and summary of the trials done so far
+        print(f"\ncampaign: interrupted after {len(rows)} trials", file=sys.stderr)
+        stream.close()
     return sorted(rows, key=lambda r: int(r["trial_seed"])), worst.series()
 
 
@@ -130,6 +135,7 @@ def run(args: argparse.Namespace, up_args: list[str] | None = None) -> int:
     t0 = time.monotonic()
     rows, worst = trial_results(spec, seed, list(range(n)), args.engine, args.workers, args.address)
     wall = time.monotonic() - t0
+    n = len(rows)
     meta = {
         "engine": args.engine,
         "workers": args.workers,

@@ -39,14 +39,13 @@ def run_local(
         return
     os.environ.update(_worker_env())  # inherited by the spawned workers
     context = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=max(1, workers), mp_context=context) as pool:
+    pool = ProcessPoolExecutor(max_workers=max(1, workers), mp_context=context)
+    try:
         futures = [pool.submit(run_trial, spec, campaign_seed, s) for s in seeds]
-        try:
-            for future in as_completed(futures):
-                yield future.result()
-        finally:
-            for future in futures:
-                future.cancel()
+        for future in as_completed(futures):
+            yield future.result()
+    finally:  # also on an interrupt: drop the queued trials, let the running ones end
+        pool.shutdown(wait=True, cancel_futures=True)
 
 
 def run_ray(
