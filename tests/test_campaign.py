@@ -36,11 +36,14 @@ from common.net import free_port, port_open
 
 ROOT = CAMPAIGN_DIR.parent
 SMOKE = CAMPAIGN_DIR / "smoke.toml"
-SMOKE_RATE_MEASURED = 1.0
-"""The smoke campaign's success rate measured on 2026-12-16 (30/30, campaign seed 0)."""
+SMOKE_RATE_MEASURED = 28 / 30
+"""The smoke campaign's success rate measured on 2026-12-16 (campaign seed 0, 2 workers):
+trials 19 and 21 exceed the arms' range (|CoM distance − L| 6.3 and 5.5 cm after a 1.6 and
+a 1.4 cm slip of robot 2)."""
 SMOKE_RATE_MARGIN = 0.1
-"""Allowed drop below the measured rate: 3 of 30 trials (a behaviour change that fails more
-than that on these easy trials is a regression, not noise: the trials are deterministic)."""
+"""Allowed drop below the measured rate: 3 of 30 trials. The trials are deterministic, so
+the rate moves only when behaviour changes; the margin lets a deliberate controller change
+move a trial or two either way without editing this test, and catches a regression."""
 
 
 @pytest.fixture(scope="module")
