@@ -17,6 +17,7 @@ import heapq
 import json
 import math
 import platform
+import signal
 import sys
 import time
 from pathlib import Path
@@ -154,6 +155,9 @@ def run(args: argparse.Namespace, up_args: list[str] | None = None) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
+    # Ctrl-C set explicitly: a script's background job starts with SIGINT ignored, and
+    # Python keeps an ignored SIGINT ignored.
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     args = list(sys.argv[1:] if argv is None else argv)
     up_args: list[str] = []
     if "--" in args:  # everything after -- goes to tandem up (with --replay)
