@@ -3,7 +3,7 @@
 Success (the closed-loop acceptance of tests/test_closed_loop.py): the table ends within
 ``planner.goal_tolerance_xy`` / ``_yaw`` of the goal, the measured ZMP is in its support
 polygon on ≥ 99 % of ticks for each robot, nothing collides, the CoM distance never leaves
-L ± ``arm.hand_range``, the FSM of both robots ends in state 1, and nothing raised.
+the arms' reach (:func:`common.pair.arm_reach`: L ± both robots' ``arm.hand_range``), the FSM of both robots ends in state 1, and nothing raised.
 """
 
 from __future__ import annotations
@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from common import config as cfg
 from common.geometry import wrap_angle
 from common.loop import TickRecord
+from common.pair import arm_reach
 from services.simulator.zmp import polygon_margin
 
 ZMP_SHARE_MIN = 0.99
@@ -114,7 +115,8 @@ def failures(scenario: cfg.Scenario, out: Outcome) -> list[str]:
         found.append("zmp_out_of_support")
     if out.collision_ticks > 0:
         found.append("collision")
-    if not out.distance_error_max <= scenario.arm.hand_range:
+    reach = arm_reach(scenario.model.L, scenario.arm.hand_range)[1] - scenario.model.L
+    if not out.distance_error_max <= reach:
         found.append("arm_range_exceeded")
     if out.fsm_final != (1, 1):
         found.append("fsm_stuck")

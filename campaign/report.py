@@ -21,7 +21,7 @@ DESCRIPTIONS = {
     "goal_missed": "table not within planner.goal_tolerance_xy/_yaw of the goal at the end",
     "zmp_out_of_support": "measured ZMP outside the support polygon on > 1 % of a robot's ticks",
     "collision": "a robot or the table touched an obstacle",
-    "arm_range_exceeded": "CoM distance − L beyond ± arm.hand_range",
+    "arm_range_exceeded": "CoM distance − L beyond ± 2 arm.hand_range (both arms' reach)",
     "fsm_stuck": "a robot's FSM not back in state 1 at the end",
     "exception": "the trial raised (or no plannable room was drawn)",
 }

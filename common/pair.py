@@ -21,6 +21,14 @@ from common.geometry import wrap_angle
 ROBOTS = (1, 2)
 
 
+def arm_reach(L: float, hand_range: float) -> tuple[float, float]:
+    """The CoM distances the arms can take, m: L ± both robots' hand range. Each robot's arm
+    compliance keeps its hands within ±``hand_range`` (``arm.hand_range``, m) of their
+    reference, and the table between them is rigid, so the torsos' distance can move by
+    both ranges before either arm leaves its own."""
+    return L - 2.0 * hand_range, L + 2.0 * hand_range
+
+
 def axis_direction(theta: float) -> Array:
     """Unit vector of the carrying axis in the world frame."""
     return np.array([math.cos(theta), math.sin(theta)])

@@ -24,6 +24,7 @@ from common import config as cfg
 from common import messages as m
 from common.bus import Bus, BusConfig
 from common.net import free_port, port_open
+from common.pair import arm_reach
 from services.recorder.analysis import RunReport
 from services.recorder.reading import iter_run
 from tests.conftest import ROOT, ZENOH_CLI, wait_for
@@ -146,8 +147,7 @@ class Launched:
 
 def arm_range(scenario: cfg.Scenario) -> tuple[float, float]:
     """CoM distances the arms can take: L ± both robots' hand range (m)."""
-    reach = 2 * scenario.arm.hand_range
-    return scenario.model.L - reach, scenario.model.L + reach
+    return arm_reach(scenario.model.L, scenario.arm.hand_range)
 
 
 def assert_carried_safely(report: RunReport, scenario: cfg.Scenario) -> None:

@@ -119,7 +119,7 @@ def test_failure_classes_of_a_hand_built_outcome() -> None:
     bad.goal_error_rad = 0.2  # heading off: goal missed
     bad.zmp_in_support = (1.0, 0.98)  # robot 2 below 99 %
     bad.collision_ticks = 3
-    bad.distance_error_max = s.arm.hand_range + 0.001
+    bad.distance_error_max = 2 * s.arm.hand_range + 0.001
     bad.fsm_final = (1, 4)
     assert failures(s, bad) == list(FAILURE_CLASSES[:5])
     raised = _good()
