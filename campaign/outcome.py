@@ -3,7 +3,8 @@
 Success (the closed-loop acceptance of tests/test_closed_loop.py): the table ends within
 ``planner.goal_tolerance_xy`` / ``_yaw`` of the goal, the measured ZMP is in its support
 polygon on ≥ 99 % of ticks for each robot, nothing collides, the CoM distance never leaves
-the arms' reach (:func:`common.pair.arm_reach`: L ± both robots' ``arm.hand_range``), the FSM of both robots ends in state 1, and nothing raised.
+the arms' reach (:func:`common.pair.arm_reach`: L ± both robots' ``arm.hand_range``), the
+FSM of both robots ends in state 1, and nothing raised.
 """
 
 from __future__ import annotations
