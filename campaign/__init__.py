@@ -8,6 +8,4 @@ composition (:class:`common.loop.Composition`), scored from the truth
 processes or as Ray tasks; :mod:`campaign.report` writes the table, the summary and the plots.
 """
 
-from campaign import threads
-
-threads.pin()
+import common  # noqa: F401  (pins BLAS to one thread before NumPy loads: common.threads)

@@ -13,9 +13,9 @@ from collections.abc import Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
-from campaign import threads
 from campaign.spec import CampaignSpec
 from campaign.trial import TrialResult, run_trial
+from common import threads
 
 REPO_ROOT = str(Path(__file__).resolve().parent.parent)
 """On every worker's PYTHONPATH, so a worker imports this checkout's ``campaign``."""
@@ -31,7 +31,7 @@ def run_local(
     spec: CampaignSpec, campaign_seed: int, seeds: Sequence[int], workers: int
 ) -> Iterator[TrialResult]:
     """Trials in ``workers`` fresh (spawned) processes; ``workers = 1`` runs them here, unless
-    this process's BLAS was loaded multithreaded (:mod:`campaign.threads`): then in one
+    this process's BLAS was loaded multithreaded (:mod:`common.threads`): then in one
     worker process, so that the rows are the same as every other engine's."""
     if workers <= 1 and threads.in_effect:
         for seed in seeds:

@@ -3,3 +3,5 @@
 An analysis tool beside :mod:`benchmarks`, not part of any service: ``tandem reproduce``
 runs :mod:`reproduction.figures`.
 """
+
+import common  # noqa: F401  (pins BLAS to one thread: common.threads)

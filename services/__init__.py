@@ -1,0 +1,3 @@
+"""The services (importing common first pins BLAS to one thread, common.threads)."""
+
+import common  # noqa: F401
