@@ -13,6 +13,7 @@ campaign seed as a recorded deployment. Output (``--out``, default
 from __future__ import annotations
 
 import argparse
+import contextlib
 import heapq
 import json
 import math
@@ -27,6 +28,9 @@ from campaign.spec import CampaignSpec, load_spec
 from campaign.stats import summarize
 from campaign.trial import TrialResult
 
+JOURNAL = "trials.jsonl"
+"""Each finished trial's row, one JSON line, appended as it arrives: a campaign that is killed
+keeps its trials (``--resume`` runs only the missing ones)."""
 WORST_KEPT = 5
 """Trials whose per-tick ZMP margin series is kept (the smallest minimum margins)."""
 
@@ -42,6 +46,11 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--out", type=Path, help="output folder")
     ap.add_argument("--no-plot", action="store_true", help="skip the PNG figures")
     ap.add_argument("--replay", type=int, metavar="SEED", help="run one trial as a deployment")
+    ap.add_argument(
+        "--resume",
+        action="store_true",
+        help=f"keep the trials already in OUT/{JOURNAL} (a run that was stopped) and run the rest",
+    )
     return ap
 
 
@@ -74,8 +83,24 @@ class Worst:
         return {-seed: s for _, seed, s in sorted(self._heap, reverse=True)}
 
 
+def read_journal(path: Path) -> list[dict]:
+    """The rows of a journal (a last line cut short by a kill is skipped)."""
+    rows = []
+    if path.exists():
+        for line in path.read_text().splitlines():
+            with contextlib.suppress(json.JSONDecodeError):
+                rows.append(json.loads(line))
+    return rows
+
+
 def trial_results(
-    spec: CampaignSpec, seed: int, seeds: list[int], engine: str, workers: int, address: str | None
+    spec: CampaignSpec,
+    seed: int,
+    seeds: list[int],
+    engine: str,
+    workers: int,
+    address: str | None,
+    journal: Path,
 ) -> tuple[list[dict], dict[int, list[float]]]:
     """Run the trials on an engine, the progress line as they come: the rows by trial seed,
     and the worst trials' margin series. An interrupt (SIGINT) ends the run early with the
@@ -87,11 +112,15 @@ def trial_results(
     progress = Progress(len(seeds))
     rows, worst = [], Worst()
     try:
-        for result in stream:
-            row = result.row
-            progress.update(bool(row["success"]), int(row["trial_seed"]), str(row["first_failure"]))
-            rows.append(row)
-            worst.offer(result)
+        with journal.open("a") as log:
+            for result in stream:
+                row = result.row
+                log.write(json.dumps(row) + "\n")
+                log.flush()
+                ok, first = bool(row["success"]), str(row["first_failure"])
+                progress.update(ok, int(row["trial_seed"]), first)
+                rows.append(row)
+                worst.offer(result)
     except KeyboardInterrupt:  # Ctrl-C: the table and summary of the trials done so far
         print(f"\ncampaign: interrupted after {len(rows)} trials", file=sys.stderr)
         stream.close()
@@ -132,15 +161,25 @@ def run(args: argparse.Namespace, up_args: list[str] | None = None) -> int:
 
         return replay(spec, seed, args.replay, out, up_args or [])
     n = spec.trials if args.trials is None else args.trials
+    out.mkdir(parents=True, exist_ok=True)
+    journal = out / JOURNAL
+    journaled = read_journal(journal) if args.resume else []
+    kept = [r for r in journaled if r["campaign_seed"] == seed and int(r["trial_seed"]) < n]
+    if not args.resume:
+        journal.unlink(missing_ok=True)
+    done = {int(r["trial_seed"]) for r in kept}
+    todo = [s for s in range(n) if s not in done]
     t0 = time.monotonic()
-    rows, worst = trial_results(spec, seed, list(range(n)), args.engine, args.workers, args.address)
+    new, worst = trial_results(spec, seed, todo, args.engine, args.workers, args.address, journal)
     wall = time.monotonic() - t0
+    rows = sorted([*kept, *new], key=lambda r: int(r["trial_seed"]))
     n = len(rows)
     meta = {
         "engine": args.engine,
         "workers": args.workers,
         "wall_s": wall,
-        "trials_per_hour": 3600.0 * n / wall if wall > 0 else math.nan,
+        "trials_per_hour": 3600.0 * len(new) / wall if wall > 0 else math.nan,
+        "resumed_trials": len(kept),
         "python": platform.python_version(),
     }
     summary = write_outputs(out, spec, seed, rows, worst, meta, not args.no_plot)
