@@ -30,6 +30,7 @@ from campaign.replay import write_trial_scenario
 from campaign.sample import sample_trial
 from campaign.spec import CAMPAIGN_DIR, load_spec
 from campaign.stats import summarize, wilson_interval
+from campaign.toml_out import dumps
 from campaign.trial import TrialResult, run_trial
 from common.config import ConfigError, load_scenario
 from common.net import free_port, port_open
@@ -189,6 +190,22 @@ def test_replay_writes_the_trials_scenario_with_its_faults(tmp_path, short_spec)
     assert len(tomllib.loads(path.read_text())["world"]["faults"]) == 3
 
 
+def test_a_resumed_campaign_keeps_the_journaled_trials_and_runs_the_rest(
+    tmp_path, short_spec
+) -> None:
+    spec_path, out = tmp_path / "short.toml", tmp_path / "out"
+    spec_path.write_text(dumps(msgspec.to_builtins(short_spec)))
+    base = [str(spec_path), "--seed", "7", "--out", str(out), "--no-plot"]
+    assert command.main([*base, "--trials", "1"]) == 0
+    first = (out / report.TRIALS_CSV).read_text()
+    assert command.main([*base, "--trials", "2", "--resume"]) == 0
+    summary = json.loads((out / report.SUMMARY_JSON).read_text())
+    assert summary["trials"] == 2 and summary["resumed_trials"] == 1
+    rows = (out / report.TRIALS_CSV).read_text().splitlines()
+    assert rows[:2] == first.splitlines()  # header and trial 0, as the first run wrote them
+    assert len(command.read_journal(out / command.JOURNAL)) == 2
+
+
 def test_a_spec_with_a_reversed_range_or_an_unknown_key_is_refused(tmp_path) -> None:
     bad = tmp_path / "bad.toml"
     bad.write_text("[load]\npayload = [2.0, 1.0]\n")
@@ -286,8 +303,6 @@ def test_the_ray_engine_gives_the_local_engines_rows(tmp_path) -> None:
 @pytest.mark.timeout(900)
 def test_a_replayed_trial_runs_as_a_recorded_deployment(tmp_path, short_spec) -> None:
     spec_path = tmp_path / "short.toml"
-    from campaign.toml_out import dumps
-
     spec_path.write_text(dumps(msgspec.to_builtins(short_spec)))
     out = tmp_path / "replay"
     argv = [sys.executable, "-m", "common.cli", "campaign", str(spec_path), "--seed", "7"]
