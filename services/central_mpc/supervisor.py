@@ -109,8 +109,9 @@ class Supervisor:
         user = next((s.stop_requested for s in states.values() if s.stop_requested), "")
         if fault is None and not (footsteps.get(1) and footsteps.get(2)):
             self.held = None
-            mass = states[1].mass_share + states[2].mass_share
-            commands = self.mpc.stand(states[1].com, states[2].com, stamp, mass=mass)
+            commands = self.mpc.stand(
+                states[1].com, states[2].com, stamp, mass=_carried_mass(states)
+            )
             resumed, self.episode = self.episode, None
             return TickControl("stand", commands, resumed=resumed, took_over=took_over)
         if fault is None and not user:
@@ -120,7 +121,7 @@ class Supervisor:
                 s2.com,
                 footsteps[1],
                 footsteps[2],
-                s1.mass_share + s2.mass_share,
+                _carried_mass(states),
                 stamp,
                 s1.com_vel,
                 s2.com_vel,
@@ -179,9 +180,8 @@ class Supervisor:
         stop, from where the MPC's state has them (a user stop first feeds the readings,
         which are both in, to the state as a stand does)."""
         if stop.kind == "user":
-            mass = states[1].mass_share + states[2].mass_share
             self.held = self.mpc.stand(
-                states[1].com, states[2].com, stamp, safe_stop=True, mass=mass
+                states[1].com, states[2].com, stamp, safe_stop=True, mass=_carried_mass(states)
             )
         elif self.mpc.has_state:
             self.held = self.mpc.hold()
@@ -194,6 +194,11 @@ class Supervisor:
         if report is not None:
             self.episode = stop
         return TickControl("hold", self.held, stop=stop, report=report, took_over=took_over)
+
+
+def _carried_mass(states: dict[int, m.RobotState]) -> float:
+    """The carried mass the MPC models, kg: both agents' shares summed (eq. 29)."""
+    return states[1].mass_share + states[2].mass_share
 
 
 def _pose(
