@@ -32,9 +32,8 @@ class Logger:
         self._stream = stream
         self.level = _LEVELS[level]
 
-    def log(self, level: str, msg: str, **fields: object) -> None:
-        if _LEVELS[level] < self.level:
-            return
+    def format(self, level: str, msg: str, **fields: object) -> str:
+        """One logfmt line, without its newline."""
         parts = [
             f"t={time.strftime('%H:%M:%S')}.{int(time.time() * 1000) % 1000:03d}",
             f"level={level}",
@@ -42,10 +41,16 @@ class Logger:
             f"msg={_quote(msg)}",
         ]
         parts += [f"{k}={_quote(v)}" for k, v in fields.items()]
+        return " ".join(parts)
+
+    def log(self, level: str, msg: str, **fields: object) -> None:
+        if _LEVELS[level] < self.level:
+            return
+        line = self.format(level, msg, **fields)
         with _LOCK:
             stream = self._stream or sys.stderr
             try:
-                stream.write(" ".join(parts) + "\n")
+                stream.write(line + "\n")
                 stream.flush()
             except (OSError, ValueError):
                 # Its reader is gone (the pipe of a killed launcher) or the stream closed: a

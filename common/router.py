@@ -9,12 +9,12 @@ from __future__ import annotations
 
 import argparse
 import os
-import signal
 import threading
 
 import zenoh
 
 from common.logs import get_logger
+from common.stopping import StopSignals
 
 DEFAULT_LISTEN = "tcp/127.0.0.1:7447"
 
@@ -47,14 +47,10 @@ def run(args: argparse.Namespace) -> int:
         if e.strip()
     ]
     stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
+    StopSignals(stop, log).install()
     session = zenoh.open(router_config(listen, args.config))
     log.info("router up", listen=",".join(listen), zid=str(session.zid()))
-    # A bounded wait: the kernel may deliver the signal to one of zenoh's threads, and Python
-    # runs the handler only when the main thread next runs bytecode.
-    while not stop.wait(0.2):
-        pass
+    stop.wait()
     session.close()
     log.info("router stopped")
     return 0

@@ -16,8 +16,9 @@ refuses (:class:`~common.errors.Rejected`, a payload that does not decode includ
 on ``<root>/<name>/error`` with the key and the reason, and logged; any other exception from a
 handler is an internal error: logged with its traceback and answered as ``internal error: …``,
 so a bug is never presented as the sender's fault. Either way the service keeps running.
-SIGINT/SIGTERM set :attr:`Service.stop_event`; :meth:`close` (also on ``with`` exit)
-undeclares everything after in-flight handlers have returned.
+SIGINT/SIGTERM set :attr:`Service.stop_event` at once and bound the stop
+(:mod:`common.stopping`); :meth:`close` (also on ``with`` exit) undeclares everything after
+in-flight handlers have returned.
 
 A service off the control loop (the recorder, the planner) is made with ``background=True``:
 it lowers its own CPU priority (:data:`BACKGROUND_NICENESS`) before any of its threads exist,
@@ -29,7 +30,6 @@ from __future__ import annotations
 
 import collections
 import os
-import signal
 import threading
 import time
 import traceback
@@ -43,6 +43,7 @@ from common import messages as m
 from common.bus import Bus, BusConfig, TypedPublisher
 from common.errors import Rejected
 from common.logs import get_logger
+from common.stopping import StopSignals
 
 M = TypeVar("M", bound=m.Message)
 
@@ -88,6 +89,7 @@ class Service:
         self._inflight_done = threading.Condition()
         self._signal_reason = ""
         """Why a signal stopped the service ("" if none did)."""
+        self._signals = StopSignals(self.stop_event, self.log, self._on_signal)
 
     # -- lifecycle ---------------------------------------------------------------------------
 
@@ -95,8 +97,7 @@ class Service:
         """Declare liveliness, status and params; install signal handlers (main thread only)."""
         # Handlers first: once the token is up, anyone may ask us to stop.
         if threading.current_thread() is threading.main_thread():
-            for sig in (signal.SIGINT, signal.SIGTERM):
-                signal.signal(sig, self._on_signal)
+            self._signals.install()
         self.queryable(self.keys.status(self.name), self._on_status)
         self.queryable(self.keys.params(self.name), self._on_params_get)
         self.subscribe(self.keys.params(self.name), m.ParamSet, self._on_params_set)
@@ -108,13 +109,12 @@ class Service:
     def running(self) -> bool:
         return not self.stop_event.is_set()
 
-    def _on_signal(self, signum: int, _frame: object) -> None:
-        """SIGINT or SIGTERM: stop. It only sets the stop event (no lock, no I/O), since it
-        interrupts the main thread wherever it is; :meth:`close` logs the reason."""
-        if not self.stop_event.is_set():
+    def _on_signal(self, signum: int) -> None:
+        """SIGINT or SIGTERM (on the main thread; the stop event is already set): no lock, no
+        I/O, since it interrupts the main thread wherever it is; :meth:`close` logs why."""
+        if not self._signal_reason:
             self._signal_reason = f"signal {signum}"
             self.state = "stopping"
-            self.stop_event.set()
 
     def request_stop(self, reason: str) -> None:
         if not self.stop_event.is_set():
@@ -123,16 +123,8 @@ class Service:
             self.stop_event.set()
 
     def wait(self, timeout: float | None = None) -> bool:
-        """Block until a stop is requested (or ``timeout`` s); True if stopping.
-
-        Waits in slices of 0.2 s: the kernel may deliver SIGINT/SIGTERM to one of zenoh's
-        threads, and Python runs the handler only when the main thread runs bytecode again.
-        """
-        deadline = None if timeout is None else time.monotonic() + timeout
-        while True:
-            left = 0.2 if deadline is None else min(0.2, deadline - time.monotonic())
-            if left <= 0.0 or self.stop_event.wait(left):
-                return self.stop_event.is_set()
+        """Block until a stop is requested (or ``timeout`` s); True if stopping."""
+        return self.stop_event.wait(timeout)
 
     def close(self) -> None:
         """Finish in-flight handlers, then undeclare everything and close the session."""
@@ -143,6 +135,8 @@ class Service:
             self._inflight_done.wait_for(lambda: self._inflight == 0, timeout=5.0)
         self.state = "stopped"
         self.bus.close()
+        if threading.current_thread() is threading.main_thread():
+            self._signals.uninstall()
         self.log.info("service stopped", **{k: v for k, v in sorted(self.counters.items())})
 
     def __enter__(self) -> Service:

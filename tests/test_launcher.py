@@ -48,15 +48,19 @@ def test_no_service_outlives_a_killed_launcher_and_the_record_is_whole(tmp_path:
         assert len(pids) == 6, run.log()[-3000:]
         run.proc.kill()
         run.proc.wait(10)
-        wait_for(
-            lambda: (
-                not any(_running(pid) for pid in pids)
-                and not port_open(int(run.endpoint.rsplit(":", 1)[1]))
-            ),
-            timeout=60,
-            interval=0.2,
-            what="every service and the router to stop",
-        )
+        port = int(run.endpoint.rsplit(":", 1)[1])
+        try:
+            wait_for(
+                lambda: not any(_running(pid) for pid in pids) and not port_open(port),
+                timeout=60,
+                interval=0.2,
+                what="every service and the router to stop",
+            )
+        except AssertionError as exc:
+            survivors = [_describe(pid) for pid in pids if _running(pid)]
+            raise AssertionError(
+                f"{exc}; still running: {survivors}, port {port} open: {port_open(port)}"
+            ) from None
     finally:
         run.close()
     (mcap,) = run.out.glob("*.mcap")
@@ -73,6 +77,22 @@ def _wait_up(run: Launched) -> None:
         what="every service up",
     )
     assert run.proc.poll() is None, run.log()[-3000:]
+
+
+def _describe(pid: int) -> str:
+    """A process's command line and, per thread, its state and kernel wait channel."""
+    proc = Path(f"/proc/{pid}")
+    try:
+        argv = proc.joinpath("cmdline").read_bytes().replace(b"\0", b" ").decode().strip()
+        threads = [
+            f"{t.joinpath('comm').read_text().strip()}:"
+            f"{t.joinpath('stat').read_text().rsplit(')', 1)[1].split()[0]}:"
+            f"{t.joinpath('wchan').read_text().strip()}"
+            for t in sorted(proc.joinpath("task").iterdir())
+        ]
+    except OSError:
+        return f"{pid} (gone)"
+    return f"{pid} {argv} threads={threads}"
 
 
 def _running(pid: int) -> bool:
