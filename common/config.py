@@ -115,6 +115,11 @@ class MpcConfig(Section, kw_only=True):
     the MPC takes the arms' real stretch into its model as the FSM starts closing the gap,
     neither leaning back against all of it at once (which opens the gap further) nor
     lagging the FSM's correction by seconds (which pulls the pair back out of sync)."""
+    step_aside_deadband: float = 0.005
+    """Lateral part of the separation offset δ (m) below which the steps are not moved
+    aside. Not in the paper, whose FSM acts along the carrying axis only: a slip across the
+    axis turns the table, and only the feet stepping aside turn it back (each robot half of
+    δ's lateral part, through ``ComCmd.step_aside``)."""
 
 
 class GaitConfig(Section, kw_only=True):
@@ -207,6 +212,9 @@ class FsmConfig(Section, kw_only=True):
     footsteps_republish_s: float = 1.0
     """Footsteps go out when they change, and unchanged at least this often, s (for a
     service that (re)joins mid-run)."""
+    step_aside_max: float = 0.02
+    """The most one step moves toward the MPC's ``step_aside`` offset, m (see
+    :attr:`MpcConfig.step_aside_deadband`)."""
 
 
 class ArmConfig(Section, kw_only=True):

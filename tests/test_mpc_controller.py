@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from common.config import ModelConfig, MpcConfig
+from common.geometry import wrap_angle
 from common.messages import Footstep
 from common.pair import robot_pose
 from services.central_mpc.controller import CentralMpc
@@ -72,7 +73,7 @@ def test_standing_pair_at_equilibrium_holds_still_in_any_heading(theta):
     for cmd, p in zip(out.commands, (p1, p2), strict=True):
         np.testing.assert_allclose(cmd.com, p[:2], atol=1e-6)  # µm: rest is an equilibrium
         np.testing.assert_allclose(cmd.com_vel, 0.0, atol=1e-5)
-        assert cmd.yaw == pytest.approx(p[2])
+        assert wrap_angle(cmd.yaw - p[2]) == pytest.approx(0.0, abs=1e-6)
     assert out.plan.status.startswith("solved")
     assert abs(out.plan.delta_xc) < 1e-9
 

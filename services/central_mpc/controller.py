@@ -95,6 +95,8 @@ class CentralMpc:
         """(model mass kg, its Δx_c* m), the cache of :attr:`rest_delta_xc`."""
         self.separation = SeparationOffset(mpc_cfg, model_cfg.T)
         """δ: the pair's separation in the state against the one through the table."""
+        self._aside: tuple[Array, Array] = (np.zeros(2), np.zeros(2))
+        """Each robot's ``step_aside`` of the last solve, m, world."""
 
     def take_state(self, other: CentralMpc) -> None:
         """Continue from ``other``'s state (a controller rebuilt for new parameters): its
@@ -104,6 +106,7 @@ class CentralMpc:
         self._state = other._state
         self._bias = other._bias
         self.separation.delta = other.separation.delta
+        self._aside = other._aside
         self.offsets = other.offsets
         self.detected_errors = other.detected_errors
 
@@ -201,10 +204,26 @@ class CentralMpc:
         measured = [np.asarray(com1, dtype=float)[:2], np.asarray(com2, dtype=float)[:2]]
         vels = [None if v is None else np.asarray(v, dtype=float)[:2] for v in (com_vel1, com_vel2)]
         states = self._update_state(measured, vels, t)
-        # The carrying axis from the MPC's own state, the one it controls and the simulator
-        # tracks in the robots' frames, not from the raw odometry, whose drift would turn
-        # the axis (the commanded torso yaws and the frame of both QPs) off the CoM line.
-        d = states[1].pos - states[0].pos
+        if object_poses is not None and None not in object_poses:
+            # Both separations in world axes: robot 2's torso in robot 1's torso frame
+            # (eq. 22), turned by robot 1's yaw (odometry measures it without drift). An
+            # offset between the robots' own frames is a world vector, which the axis
+            # frame turns with the pair.
+            if np.size(com1) > 2:
+                yaw1 = float(np.asarray(com1, dtype=float)[2])
+            else:
+                d = states[1].pos - states[0].pos - self.separation.delta
+                yaw1 = math.atan2(d[1], d[0])
+            rx, ry, _ = relative_pose(*object_poses)
+            c, s_ = math.cos(yaw1), math.sin(yaw1)
+            measured = np.array([c * rx - s_ * ry, s_ * rx + c * ry])
+            self.separation.update(states[1].pos - states[0].pos, measured)
+        # The carrying axis along the torsos' real line: the MPC's own state (the one it
+        # controls and the simulator tracks in the robots' frames) less δ, the offset between
+        # those frames. Not the raw odometry, whose drift would turn the axis (the commanded
+        # torso yaws and the frame of both QPs) off the CoM line; not the state alone, which
+        # a slip across the axis turns against the real pair.
+        d = states[1].pos - states[0].pos - self.separation.delta
         theta = math.atan2(d[1], d[0])
         self.sagittal.set_mass(mass)
         self.lateral.set_mass(mass)
@@ -213,21 +232,12 @@ class CentralMpc:
         P = to_axis_frame(np.array([s.pos for s in states]), theta)
         V = to_axis_frame(np.array([s.vel for s in states]), theta)
         Acc = to_axis_frame(np.array([s.acc for s in states]), theta)
-        if object_poses is not None and None not in object_poses:
-            # Both separations in world axes: robot 2's torso in robot 1's torso frame
-            # (eq. 22), turned by robot 1's yaw (odometry measures it without drift). An
-            # offset between the robots' own frames is a world vector, which the axis
-            # frame turns with the pair.
-            yaw1 = float(np.asarray(com1, dtype=float)[2]) if np.size(com1) > 2 else theta
-            rx, ry, _ = relative_pose(*object_poses)
-            c, s_ = math.cos(yaw1), math.sin(yaw1)
-            measured = np.array([c * rx - s_ * ry, s_ * rx + c * ry])
-            self.separation.update(states[1].pos - states[0].pos, measured)
         # Solve where the torsos really are relative to each other: robot 1 moves +δ/2,
         # robot 2 −δ/2, with their ZMP references and bounds; the commands move back.
         delta = to_axis_frame(self.separation.delta, theta)
         shift = np.array([0.5 * delta, -0.5 * delta])
         P = P + shift
+        self._aside = self._steps_aside(delta[1], theta)
         x_sag = np.array([P[0, 0], V[0, 0], Acc[0, 0], P[1, 0], V[1, 0], Acc[1, 0]])
         x_lat = np.array([P[0, 1], V[0, 1], Acc[0, 1], P[1, 1], V[1, 1], Acc[1, 1]])
 
@@ -285,6 +295,7 @@ class CentralMpc:
                     com_acc=acc,
                     yaw=yaws[i],
                     rest_delta_xc=self.rest_delta_xc,
+                    step_aside=self._aside[i],
                 )
             )
         status = (
@@ -352,6 +363,19 @@ class CentralMpc:
             self.lateral.set_mass(mass)
         return self.hold(safe_stop=safe_stop)
 
+    def _steps_aside(self, delta_lateral: float, theta: float) -> tuple[Array, Array]:
+        """Each robot's step offset across the axis that undoes δ's lateral part, m, world.
+
+        δ = the state's separation − the real one, so robot 1 steps by −δ⊥/2 and robot 2 by
+        +δ⊥/2: the real pair is back on the line its plan has (the offset between the
+        frames stays, and so does δ, which keeps the offset for the rest of the plan).
+        Below ``mpc.step_aside_deadband`` neither moves.
+        """
+        if abs(delta_lateral) <= self.cfg.step_aside_deadband:
+            return np.zeros(2), np.zeros(2)
+        across = from_axis_frame(np.array([0.0, 0.5 * delta_lateral]), theta)
+        return -across, across
+
     def hold(
         self,
         theta: float | None = None,
@@ -386,6 +410,7 @@ class CentralMpc:
                 yaw=yaws[i],
                 safe_stop=safe_stop,
                 rest_delta_xc=self.rest_delta_xc,
+                step_aside=self._aside[i],
             )
             for i, (pos, vel, acc) in enumerate(held)
         )

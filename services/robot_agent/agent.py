@@ -268,7 +268,7 @@ class RobotAgent:
             self.schedule.hold(reason)
         elif self.schedule.holding:
             self.schedule.resume()
-        self.schedule.advance(t, self.fsm.state, self._rp[0])
+        self.schedule.advance(t, self.fsm.state, self._rp[0], sensors.step_aside)
 
         # 5. arms.
         if silent:

@@ -13,8 +13,10 @@ position is final. A step's support ends when the plan clock reaches its lift-of
 synchronization FSM (section 7): its displacement along the carrying axis from the previous
 step is scaled by :func:`services.robot_agent.fsm.step_scale`, and the change is carried
 over to every later step (a cumulative offset), since the aim is to make up the position
-error for good. Every modified footprint is checked with ``collides`` (the scenario map)
-and falls back to the unmodified step when it collides.
+error for good. Across the carrying axis, the steps move toward the offset the central MPC
+asks for (``ComCmd.step_aside``, which undoes a slip across the axis), at most
+``fsm.step_aside_max`` per step. Every modified footprint is checked with ``collides`` (the
+scenario map) and falls back to the unmodified step when it collides.
 
 Holding (partner silent or on another plan, stop command, MPC gone) stops the robot with
 both feet down as soon as it can: with both feet on the ground (double support) the plan
@@ -90,6 +92,8 @@ class FootstepSchedule:
     _freeze_at: float | None = None
     _rp_err: float | None = None
     """RP_err of the last :meth:`advance`, m (None: unknown)."""
+    _aside: Array = field(default_factory=lambda: np.zeros(2))
+    """The MPC's ``step_aside`` at the last :meth:`advance`, m, world."""
     _checked_cache: dict[tuple[int, float, float], Array] = field(default_factory=dict)
     """Collision-checked positions by (step, offset): a modified plan is checked once."""
     hold_reason: str = ""
@@ -172,14 +176,23 @@ class FootstepSchedule:
 
     # -- tick ----------------------------------------------------------------------------
 
-    def advance(self, t: float, fsm_state: int, rp_err: float | None = None) -> None:
+    def advance(
+        self,
+        t: float,
+        fsm_state: int,
+        rp_err: float | None = None,
+        step_aside: Sequence[float] | None = None,
+    ) -> None:
         """Move the plan clock to sim time ``t`` (s), lock landed steps, modify the next one.
 
         ``rp_err`` (m, along the carrying axis; None: unknown) bounds the modification: a
         step adds no more separation than this robot's half of the error still needs, once
         the modifications already planned but not yet walked are counted
-        (:meth:`_bounded`)."""
+        (:meth:`_bounded`). ``step_aside`` (m, world; None: none) is the offset across the
+        axis the steps move toward (:meth:`_stepped_aside`).
+        """
         self._rp_err = rp_err
+        self._aside = np.zeros(2) if step_aside is None else np.asarray(step_aside, dtype=float)
         if self._t0 is None:
             self._t = t
             return
@@ -212,14 +225,26 @@ class FootstepSchedule:
             self._first_open += 1
 
     def _increment(self, k: int, fsm_state: int) -> Array:
-        """Offset change of step k in ``fsm_state``: (scale − 1) × its axis displacement, m."""
-        if k == 0 or k >= len(self._steps) or fsm_state == 1:
+        """Offset change of step k, m, world: in ``fsm_state``, (scale − 1) × its displacement
+        along the carrying axis; across it, :meth:`_stepped_aside`."""
+        if k == 0 or k >= len(self._steps):
             return np.zeros(2)
         cur, prev = self._steps[k].nominal, self._steps[k - 1].nominal
         axis = carrying_axis(self.robot, cur.yaw)
+        aside = self._stepped_aside(axis)
+        if fsm_state == 1:
+            return aside
         along = float(np.dot([cur.x - prev.x, cur.y - prev.y], axis))
         scale = step_scale(fsm_state, self.robot, along, self.cfg)
-        return self._bounded((scale - 1.0) * along * axis, axis)
+        return self._bounded((scale - 1.0) * along * axis, axis) + aside
+
+    def _stepped_aside(self, axis: Array) -> Array:
+        """The move across ``axis`` toward the MPC's ``step_aside``, from the locked steps'
+        offset, at most ``fsm.step_aside_max``, m, world."""
+        across = np.array([-axis[1], axis[0]])
+        need = float(np.dot(self._aside - self._offset, across))
+        cap = self.cfg.step_aside_max
+        return float(np.clip(need, -cap, cap)) * across
 
     def _bounded(self, increment: Array, axis: Array) -> Array:
         """``increment`` (m, world) cut to what closes RP_err and no more.
