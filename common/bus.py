@@ -9,19 +9,23 @@ Every process reaches the others only through the router endpoint it is given (d
 - ``TANDEM_ROOT``: key root, default ``tandem``
 
 Payloads are JSON (:mod:`common.messages`); the encoding field is never relied on, since the
-``zenoh`` CLI sends ``zenoh/bytes``.
+``zenoh`` CLI sends ``zenoh/bytes``. Every payload taken off the bus goes through
+:func:`decode`: :func:`check_payload` bounds its size (:data:`MAX_PAYLOAD_BYTES`) and its
+nesting (:data:`MAX_DEPTH`) before any parsing, then the message type's schema checks the rest.
 """
 
 from __future__ import annotations
 
 import contextlib
 import os
+import re
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Generic, TypeVar
 
+import numpy as np
 import zenoh
 
 from common import messages as m
@@ -29,6 +33,51 @@ from common.keys import Keys, root_from_env
 
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 M = TypeVar("M", bound=m.Message)
+
+MAX_PAYLOAD_BYTES = 1_000_000
+"""Largest payload taken off the bus, bytes (a 10,000-step footstep list fits)."""
+MAX_DEPTH = 16
+"""Deepest nesting of JSON arrays and objects taken off the bus (the deepest message, a
+parameter reply's scenario, nests 5)."""
+
+_STRING = re.compile(rb'"(?:[^"\\]++|\\.)*+"')
+_NOT_BRACKET = bytes(b for b in range(256) if b not in b"[]{}")
+_OPEN = np.zeros(256, np.int8)
+_OPEN[[ord("["), ord("{")]] = 1
+_OPEN[[ord("]"), ord("}")]] = -1
+
+
+def nesting_depth(data: bytes) -> int:
+    """Deepest nesting of arrays and objects in the JSON text ``data`` (brackets inside
+    strings do not count), in one pass of C code: no recursion, whatever the input."""
+    brackets = _STRING.sub(b"", data).translate(None, _NOT_BRACKET)
+    if not brackets:
+        return 0
+    steps = _OPEN[np.frombuffer(brackets, np.uint8)]
+    return int(np.cumsum(steps, dtype=np.int64).max())
+
+
+def check_payload(data: bytes) -> None:
+    """Refuse, before any parsing, a payload over :data:`MAX_PAYLOAD_BYTES` or nested deeper
+    than :data:`MAX_DEPTH`: raises :class:`~common.messages.DecodeError` naming the limit."""
+    if len(data) > MAX_PAYLOAD_BYTES:
+        raise m.DecodeError(
+            f"payload of {len(data)} bytes exceeds the limit of {MAX_PAYLOAD_BYTES} bytes"
+        )
+    if data.count(b"[") + data.count(b"{") <= MAX_DEPTH:
+        return  # fewer openings than the limit: no need to trace the nesting
+    depth = nesting_depth(data)
+    if depth > MAX_DEPTH:
+        raise m.DecodeError(f"payload nested {depth} deep exceeds the limit of {MAX_DEPTH}")
+
+
+def decode(payload: bytes | bytearray | memoryview, kind: type[M]) -> M:
+    """A payload off the bus → a validated message of ``kind``: :func:`check_payload`, then
+    :func:`common.messages.decode`; raises :class:`~common.messages.DecodeError` with the
+    reason. Every receiving path (subscribers, queryables, the recorder) decodes with it."""
+    data = bytes(payload)
+    check_payload(data)
+    return m.decode(data, kind)
 
 
 @dataclass(frozen=True)
@@ -101,7 +150,7 @@ class Latest(Generic[M]):
         sample = self._subscriber.try_recv()
         if sample is not None:
             with contextlib.suppress(m.DecodeError):  # keep the last valid one
-                self._last = m.decode(sample.payload.to_bytes(), self._kind)
+                self._last = decode(sample.payload.to_bytes(), self._kind)
         return self._last
 
 
@@ -157,7 +206,7 @@ class Bus:
             payload = sample.payload.to_bytes()
             key_str = str(sample.key_expr)
             try:
-                msg = m.decode(payload, kind)
+                msg = decode(payload, kind)
             except m.DecodeError as exc:
                 on_invalid(key_str, payload, exc)
                 return

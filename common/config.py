@@ -7,7 +7,10 @@ constants: they receive the scenario and read their section.
 Units are SI (m, s, kg, N, rad) unless a field says otherwise. The defaults are the paper's
 Nao values (Hawley & Suleiman 2019, section 8.1) where the paper gives one.
 
-Sections that may change while a service runs are listed in :data:`RUNTIME_PARAMS`.
+Sections that may change while a service runs are listed in :data:`RUNTIME_PARAMS`; each
+of those carries its range in its type (``Meta(ge=, le=)``), so a put on ``…/params`` and a
+scenario file are checked the same way, before anything is rebuilt (NaN and infinities fall
+outside every range).
 
 Why one file of over 400 lines: it is a flat schema, one documented section per service,
 and a reader looks a parameter up here by its section; split, the sections would only
@@ -18,9 +21,10 @@ from __future__ import annotations
 
 import tomllib
 from pathlib import Path
-from typing import Literal
+from typing import Annotated, Literal
 
 import msgspec
+from msgspec import Meta
 
 from common.errors import Rejected
 
@@ -66,13 +70,13 @@ class MpcConfig(Section, kw_only=True):
 
     horizon_s: float = 1.2
     """Preview horizon N·T, s."""
-    Q_e: float = 1.0
+    Q_e: Annotated[float, Meta(ge=0.0, le=1e4)] = 1.0
     """Weight on the ZMP tracking error e (eq. 16)."""
-    R: float = 1e-6
+    R: Annotated[float, Meta(ge=1e-9, le=1e2)] = 1e-6
     """Weight on the jerk input u."""
     Q_x: float = 0.0
     """Weight on the state X."""
-    Q_d: float = 0.0
+    Q_d: Annotated[float, Meta(ge=0.0, le=1e4)] = 0.0
     """Weight on the relative torso displacement Δx_c (eq. 19), 1/m²-scaled like Q_e."""
     e_minus: float = -0.05
     """Lower bound on Δx_c = x_c2 - x_c1 - L (eq. 20), m."""
@@ -147,7 +151,7 @@ class PlannerConfig(Section, kw_only=True):
     """Grid cell size, m."""
     headings: int = 16
     """Number of discrete headings of the object."""
-    safety_margin: float = 0.05
+    safety_margin: Annotated[float, Meta(ge=0.0, le=0.5)] = 0.05
     """Obstacle inflation, m."""
     turn_rate: float = 0.3
     """Turning speed of the pair in place, rad/s (primitive costs)."""
@@ -186,7 +190,7 @@ class FsmConfig(Section, kw_only=True):
     """State 4 above this: too far."""
     eps4: float = 0.025
     """State 5 above this: arms extended."""
-    hysteresis: float = 0.003
+    hysteresis: Annotated[float, Meta(ge=0.0, le=0.01)] = 0.003
     """Return to a milder state only this far inside its threshold, m."""
     step_scale_fast: float = 1.5
     """Step length factor for the robot that speeds up."""
@@ -218,11 +222,11 @@ class ArmConfig(Section, kw_only=True):
     """Joint PD servo stiffness K of eq. 28, N·m/rad."""
     servo_kd: float = 0.2
     """Joint PD servo damping, N·m·s/rad."""
-    Kp1: float = 0.5
+    Kp1: Annotated[float, Meta(ge=0.0, le=10.0)] = 0.5
     """Feedback gain: shoulder-pitch error to shoulder displacement."""
     Kp2: float = 1.0
     """Gain from shoulder displacement to hand displacement (IK stage)."""
-    K_ff: float = 0.02
+    K_ff: Annotated[float, Meta(ge=0.0, le=0.5)] = 0.02
     """Feedforward gain: estimated F_x to hand displacement, m/N."""
     q_e_ref: float = 0.0
     """Reference shoulder-pitch position error q_e^ref, rad."""
@@ -275,7 +279,7 @@ class SimConfig(Section, kw_only=True):
     """Seed of every noise source."""
     lockstep: bool = True
     """Wait for every command of tick k before stepping (deterministic)."""
-    lockstep_timeout_s: float = 2.0
+    lockstep_timeout_s: Annotated[float, Meta(gt=0.0, le=60.0)] = 2.0
     """Wall time to wait for commands in lockstep before holding still, s."""
     encoder_resolution: float = 2.0 * 3.141592653589793 / 4096
     """Joint encoder quantum, rad (12-bit)."""

@@ -28,18 +28,36 @@ from common.errors import Rejected
 
 # -- constrained scalars ---------------------------------------------------------------------
 
-Float = Annotated[float, Meta(description="finite float")]
-Name = Annotated[str, Meta(max_length=64, pattern=r"^[A-Za-z0-9_./-]*$")]
-Text = Annotated[str, Meta(max_length=2048)]
-RobotId = Annotated[int, Meta(ge=1, le=2)]
-NonNeg = Annotated[float, Meta(ge=0.0)]
-Vec2 = Annotated[list[float], Meta(min_length=2, max_length=2)]
-Vec3 = Annotated[list[float], Meta(min_length=3, max_length=3)]
-Quat = Annotated[list[float], Meta(min_length=4, max_length=4, description="w, x, y, z")]
-Series = Annotated[list[float], Meta(max_length=100_000)]
+MAX_MAGNITUDE = 1e9
+"""Largest magnitude of any number on the bus (m, s, N, kg, rad alike): far beyond any
+physical value of a table-carrying pair, far below where arithmetic on it overflows."""
+TEXT_MAX = 2048
+"""Longest free text (reasons), characters."""
+REASON_MAX = 256
+"""Longest reason a person types on a command, characters: what a service adds around it
+stays within :data:`TEXT_MAX`."""
+MAX_TICK = 10**9
+"""Largest tick on the bus (193 days at 60 Hz)."""
 
-MAX_PAYLOAD_BYTES = 1_000_000
-"""Payloads larger than this are rejected before parsing."""
+Float = Annotated[
+    float,
+    Meta(ge=-MAX_MAGNITUDE, le=MAX_MAGNITUDE, description="finite float, |x| <= 1e9"),
+]
+Name = Annotated[str, Meta(max_length=64, pattern=r"^[A-Za-z0-9_./-]*$")]
+Text = Annotated[str, Meta(max_length=TEXT_MAX)]
+Reason = Annotated[str, Meta(max_length=REASON_MAX)]
+RobotId = Annotated[int, Meta(ge=1, le=2)]
+NonNeg = Annotated[float, Meta(ge=0.0, le=MAX_MAGNITUDE)]
+Tick = Annotated[int, Meta(ge=0, le=MAX_TICK)]
+Angle = Annotated[float, Meta(ge=-100.0, le=100.0, description="rad, |yaw| <= 100")]
+"""A heading a person or a process sends: wrapped to [-π, π) by its receiver, refused
+beyond ±100 rad (a unit or typing error, not a turn)."""
+Vec2 = Annotated[list[Float], Meta(min_length=2, max_length=2)]
+Vec3 = Annotated[list[Float], Meta(min_length=3, max_length=3)]
+Quat = Annotated[list[Float], Meta(min_length=4, max_length=4, description="w, x, y, z")]
+Series = Annotated[list[Float], Meta(max_length=10_000)]
+MAX_ENTRIES = 64
+"""Most entries of a per-joint, per-foot or per-robot list or mapping."""
 
 
 class Message(msgspec.Struct, forbid_unknown_fields=True, kw_only=True, omit_defaults=False):
@@ -49,11 +67,11 @@ class Message(msgspec.Struct, forbid_unknown_fields=True, kw_only=True, omit_def
 class Header(Message, kw_only=True):
     stamp: NonNeg
     """Simulation time of the tick this message belongs to, s."""
-    tick: Annotated[int, Meta(ge=0)]
+    tick: Tick
     """Control tick k (T = 1/60 s)."""
     sender: Name
     """Publishing service, e.g. ``robot_agent.1``."""
-    seq: Annotated[int, Meta(ge=0)]
+    seq: Annotated[int, Meta(ge=0, le=2**62)]
     """Per-publisher sequence number (gap = lost messages)."""
 
 
@@ -67,22 +85,22 @@ class Goal(Message, kw_only=True):
     """m, world frame."""
     y: Float
     """m, world frame."""
-    yaw: Float = 0.0
-    """Heading of the carrying axis, rad."""
+    yaw: Angle = 0.0
+    """Heading of the carrying axis, rad (the planner wraps it to [-π, π))."""
     header: Header | None = None
 
 
 class Stop(Message, kw_only=True):
     """``tandem/cmd/stop``: stop walking and hold (any JSON object, e.g. ``{}``)."""
 
-    reason: Text = "user"
+    reason: Reason = "user"
     header: Header | None = None
 
 
 class Resume(Message, kw_only=True):
     """``tandem/cmd/resume``: resume after a stop."""
 
-    reason: Text = "user"
+    reason: Reason = "user"
     header: Header | None = None
 
 
@@ -139,7 +157,7 @@ class Clock(Message, kw_only=True):
 
     header: Header
     mode: Literal["lockstep", "realtime"]
-    deadline_misses: Annotated[int, Meta(ge=0)] = 0
+    deadline_misses: Tick = 0
     sensing: Annotated[list[bool], Meta(min_length=2, max_length=2)] = msgspec.field(
         default_factory=lambda: [True, True]
     )
@@ -151,9 +169,9 @@ class Sensors(Message, kw_only=True):
 
     header: Header
     robot: RobotId
-    joint_positions: dict[Name, Float]
+    joint_positions: Annotated[dict[Name, Float], Meta(max_length=MAX_ENTRIES)]
     """Arm joint encoders (12-bit quantized), rad, by joint name."""
-    motor_position_errors: dict[Name, Float]
+    motor_position_errors: Annotated[dict[Name, Float], Meta(max_length=MAX_ENTRIES)]
     """q_d − q per arm joint, rad (eq. 28)."""
     imu_acc: Vec3
     """Torso accelerometer, m/s², torso frame."""
@@ -161,7 +179,7 @@ class Sensors(Message, kw_only=True):
     """Torso gyro, rad/s, torso frame."""
     odometry: Vec3
     """Torso x, y (m) and yaw (rad) in the world frame, noisy and drifting."""
-    foot_forces: dict[Name, Float]
+    foot_forces: Annotated[dict[Name, Float], Meta(max_length=MAX_ENTRIES)]
     """Normal force per foot (``left``, ``right``), N."""
     com_reference: Vec2 | None = None
     """The CoM reference the base is holding: x, y of the last ``com_cmd`` it took, m, world
@@ -180,7 +198,7 @@ class RobotTruth(Message, kw_only=True):
     """m/s²."""
     yaw: Float
     """Torso heading, rad."""
-    hands: list[Vec3]
+    hands: Annotated[list[Vec3], Meta(max_length=2)]
     """Left, right hand positions, m, world."""
     hand_force: Vec3
     """Sum of forces the table exerts on the hands, N, world."""
@@ -188,9 +206,9 @@ class RobotTruth(Message, kw_only=True):
     """Measured ZMP from the simulated physics (eq. A.7), m, world."""
     zmp_in_support: bool
     """Measured ZMP inside the current support polygon."""
-    support_polygon: list[Vec2]
+    support_polygon: Annotated[list[Vec2], Meta(max_length=MAX_ENTRIES)]
     """Convex hull of the feet in contact, m, world."""
-    feet: list[Vec3]
+    feet: Annotated[list[Vec3], Meta(max_length=2)]
     """Left, right foot x, y, yaw."""
 
 
@@ -207,7 +225,9 @@ class Truth(Message, kw_only=True):
     """Table + payload, kg (the model's m0)."""
     collision: bool
     """Any robot or table geom touching an obstacle."""
-    dropouts: list[Annotated[int, Meta(ge=0)]] = msgspec.field(default_factory=lambda: [0, 0])
+    dropouts: Annotated[list[Tick], Meta(max_length=2)] = msgspec.field(
+        default_factory=lambda: [0, 0]
+    )
     """Ticks of sensor dropout left per robot (0: publishing)."""
 
 
@@ -286,7 +306,7 @@ class ArmCmd(Message, kw_only=True):
 
     header: Header
     robot: RobotId
-    joint_targets: dict[Name, Float]
+    joint_targets: Annotated[dict[Name, Float], Meta(max_length=MAX_ENTRIES)]
     """rad, by joint name."""
 
 
@@ -316,11 +336,11 @@ class MpcPlan(Message, kw_only=True):
     """``tandem/mpc/plan``: the horizon of this tick's solve, both axes."""
 
     header: Header
-    com_pred: list[Series]
+    com_pred: Annotated[list[Series], Meta(max_length=MAX_ENTRIES)]
     """Predicted CoM along the carrying axis, robot 1 then robot 2, m."""
-    zmp_pred: list[Series]
+    zmp_pred: Annotated[list[Series], Meta(max_length=MAX_ENTRIES)]
     """Predicted ZMP, same layout, m."""
-    zmp_ref: list[Series]
+    zmp_ref: Annotated[list[Series], Meta(max_length=MAX_ENTRIES)]
     """ZMP reference, same layout, m."""
     delta_xc: Float
     """Δx_c = x_c2 − x_c1 − L now, m."""
@@ -342,7 +362,7 @@ class Path(Message, kw_only=True):
     """x, y (m), yaw (rad), world."""
     cost_s: NonNeg
     """Path cost: its duration at the pair's speed, s."""
-    expansions: Annotated[int, Meta(ge=0)]
+    expansions: Annotated[int, Meta(ge=0, le=2**62)]
     goal: Goal
 
 
@@ -358,7 +378,8 @@ class PlanRequest(Message, kw_only=True):
 
     x: Float
     y: Float
-    yaw: Float = 0.0
+    yaw: Angle = 0.0
+    """rad (the planner wraps it to [-π, π))."""
     start: Vec3 | None = None
     """Start pose; default: the pair's current estimate."""
 
@@ -371,8 +392,8 @@ class Status(Message, kw_only=True):
 
     service: Name
     uptime_s: NonNeg
-    tick: Annotated[int, Meta(ge=0)]
-    counters: dict[Name, int]
+    tick: Tick
+    counters: Annotated[dict[Name, int], Meta(max_length=1024)]
     last_error: Text = ""
     state: Name = "running"
 
@@ -392,7 +413,10 @@ class ParamSet(Message, kw_only=True):
 
     name: Name
     """Dotted, e.g. ``mpc.Q_d``."""
-    value: Any
+    value: bool | int | float | Name
+    """A run-time parameter's value (:data:`common.config.RUNTIME_PARAMS`): a flag, a number
+    (finite, as JSON has no other; its range is the parameter's, checked by the scenario
+    schema so the reason names the parameter) or a short name."""
 
 
 class Params(Message, kw_only=True):
@@ -400,7 +424,8 @@ class Params(Message, kw_only=True):
 
     service: Name
     values: dict[str, Any]
-    writable: list[str]
+    """The scenario (:func:`common.config.scenario_to_dict`)."""
+    writable: Annotated[list[Name], Meta(max_length=MAX_ENTRIES)]
 
 
 # -- codec -----------------------------------------------------------------------------------
@@ -425,10 +450,10 @@ def decode(payload: bytes | bytearray | memoryview, kind: type[M]) -> M:
 
     Non-finite numbers cannot get through: JSON has no NaN/Infinity literals (msgspec
     rejects them as malformed) and a number too large for a float is out of range.
+    A payload off the bus goes through :func:`common.bus.decode` first, which bounds its
+    size and nesting before any parsing.
     """
     data = bytes(payload)
-    if len(data) > MAX_PAYLOAD_BYTES:
-        raise DecodeError(f"payload of {len(data)} bytes exceeds {MAX_PAYLOAD_BYTES}")
     decoder = _DECODERS.get(kind)
     if decoder is None:
         decoder = _DECODERS[kind] = msgspec.json.Decoder(kind)
@@ -444,6 +469,11 @@ def decode(payload: bytes | bytearray | memoryview, kind: type[M]) -> M:
 def json_schema(kind: type[Message]) -> dict:
     """The JSON Schema of one message type (self-contained, with ``$defs``)."""
     return msgspec.json.schema(kind)
+
+
+def clip_text(text: str, limit: int = TEXT_MAX) -> str:
+    """``text`` cut to ``limit`` characters (a reason built from inputs stays publishable)."""
+    return text if len(text) <= limit else text[: limit - 1] + "…"
 
 
 def header(stamp: float, tick: int, sender: str, seq: int) -> Header:

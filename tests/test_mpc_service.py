@@ -197,6 +197,23 @@ def test_a_parameter_change_mid_walk_continues_from_the_same_state(mpc: MpcServi
         assert np.linalg.norm(cmd.com - point) < 1e-3, (cmd.com, point)
 
 
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")  # Q_d = 1e308 overflows on purpose
+def test_a_controller_that_cannot_be_rebuilt_is_refused_and_the_old_one_runs_on(
+    mpc: MpcService,
+) -> None:
+    footsteps, alive = _standing_footsteps(), {1: True, 2: True}
+    mpc.control(5 / 60, 5, _standing(4), footsteps, alive)
+    running = mpc.mpc
+    unbuildable = msgspec.structs.replace(mpc.svc.scenario.mpc, Q_d=1e308)  # past the schema
+    mpc.svc.scenario = msgspec.structs.replace(mpc.svc.scenario, mpc=unbuildable)
+    with pytest.raises(Rejected, match=r"mpc\.Q_d: the controller cannot be built"):
+        mpc.on_param("mpc.Q_d", 1e308)
+    mpc.apply_parameters()
+    assert mpc.mpc is running
+    out = mpc.control(6 / 60, 6, _standing(5), footsteps, alive)
+    assert out.commands is not None
+
+
 def test_a_state_on_another_robots_key_is_rejected(mpc: MpcService) -> None:
     state = msgspec.structs.replace(sample(m.RobotState), header=_header(3), robot=2)
     with pytest.raises(Rejected, match="state of robot 2"):

@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import json
+import math
 import threading
 import time
 
 import pytest
 
 from common import messages as m
+from services.planner.service import heading as service_heading
 from tests.conftest import BusEnv, wait_for
 
 
@@ -82,3 +84,17 @@ def test_a_goal_publishes_the_path_and_both_robots_footsteps(planner: BusEnv) ->
     assert paths[0].goal.y == 0.9
     assert [r.robot for r in steps[0].robots] == [1, 2]
     assert all(r.steps for r in steps[0].robots)
+
+
+@pytest.mark.parametrize(
+    ("yaw", "heading"),
+    [
+        (0.5, 0.5),
+        (math.pi, math.pi),
+        (-math.pi, -math.pi),
+        (7.0, 7.0 - 2 * math.pi),
+        (-99.0, -99.0 + 32 * math.pi),
+    ],
+)
+def test_a_goal_heading_is_wrapped_into_minus_pi_to_pi(yaw: float, heading: float) -> None:
+    assert service_heading(yaw) == pytest.approx(heading)

@@ -6,9 +6,12 @@ import json
 import threading
 import time
 
+import msgspec.inspect as mi
 import numpy as np
+import pytest
 import zenoh
 
+from common import config as cfg
 from common import messages as m
 from common.bus import BusConfig
 from common.config import load_scenario
@@ -180,3 +183,50 @@ def test_a_plain_value_error_is_an_internal_error_and_a_rejected_is_a_refusal(
     assert log.count("handler failed") == 2  # the bugs' tracebacks are logged ...
     assert "Traceback" in log and "matmul" in log
     assert log.count("rejected input") == 4  # ... and every failure is answered
+
+
+def _field_type(dotted: str) -> mi.Type:
+    section, _, name = dotted.partition(".")
+    info = mi.type_info(type(getattr(cfg.Scenario(), section)))
+    assert isinstance(info, mi.StructType)
+    return next(f.type for f in info.fields if f.name == name)
+
+
+@pytest.mark.parametrize(
+    "dotted", sorted({p for params in cfg.RUNTIME_PARAMS.values() for p in params})
+)
+def test_every_numeric_runtime_parameter_has_a_range_that_holds_every_scenario(
+    dotted: str,
+) -> None:
+    t = _field_type(dotted)
+    if isinstance(t, mi.BoolType):
+        return
+    inner = t.type if isinstance(t, mi.Metadata) else t
+    assert isinstance(inner, mi.FloatType | mi.IntType), inner
+    lo = inner.ge if inner.ge is not None else inner.gt
+    hi = inner.le if inner.le is not None else inner.lt
+    assert lo is not None and hi is not None, f"{dotted}: [{lo}, {hi}]"
+    for path in sorted(cfg.SCENARIO_DIR.glob("*.toml")):
+        value = cfg.get_param(cfg.load_scenario(path), dotted)
+        assert lo <= value <= hi, (path.name, dotted, value)
+
+
+@pytest.mark.parametrize(
+    ("dotted", "value"),
+    [
+        ("mpc.Q_d", 1e308),
+        ("mpc.Q_e", float("nan")),
+        ("mpc.R", float("inf")),
+        ("mpc.R", 0.0),
+        ("arm.Kp1", -1e308),
+        ("arm.K_ff", float("-inf")),
+        ("fsm.hysteresis", 1.0),
+        ("planner.safety_margin", -0.1),
+        ("sim.lockstep_timeout_s", 0.0),
+    ],
+)
+def test_a_runtime_parameter_outside_its_range_is_refused_naming_it(
+    dotted: str, value: float
+) -> None:
+    with pytest.raises(cfg.ConfigError, match=rf"set {dotted}: Expected `float`"):
+        cfg.set_param(load_scenario(), dotted, value)

@@ -8,7 +8,7 @@ import pytest
 from common.errors import Rejected
 from common.messages import ArmCmd, ComCmd, Footstep, header
 from common.robot_model import ARM_JOINTS
-from services.simulator.commands import check_commands
+from services.simulator.commands import MAX_COMMAND_LAG, check_commands, check_tick
 
 
 def _com(robot: int, **fields: object) -> ComCmd:
@@ -54,3 +54,19 @@ def test_well_formed_commands_for_both_robots_pass():
 def test_a_command_the_world_cannot_apply_is_rejected_with_its_reason(com, arm, steps, reason):
     with pytest.raises(Rejected, match=reason):
         check_commands(com, arm, steps)
+
+
+@pytest.mark.parametrize("tick", [100, 100 - MAX_COMMAND_LAG])
+def test_a_command_of_the_current_or_a_recent_tick_is_taken(tick: int) -> None:
+    check_tick("com_cmd", 1, tick, 100)
+
+
+@pytest.mark.parametrize(
+    ("tick", "says"),
+    [(10**15, "ahead of the simulator's 100"), (101, "ahead"), (99 - MAX_COMMAND_LAG, "behind")],
+)
+def test_a_command_far_from_the_simulators_tick_is_refused_not_taken_as_a_reset(
+    tick: int, says: str
+) -> None:
+    with pytest.raises(Rejected, match=f"arm_cmd of robot 2 for tick {tick}.*{says}"):
+        check_tick("arm_cmd", 2, tick, 100)

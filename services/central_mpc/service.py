@@ -60,7 +60,8 @@ class MpcService:
         self._alive = {1: False, 2: False}
         self.lockstep = lockstep.Lockstep(own_first=True)
         self._done_clock: m.Clock | None = None
-        self._rebuild = False
+        self._rebuilt: CentralMpc | None = None
+        """A controller built for new parameters, taking over on the next tick."""
         keys = svc.keys
         self.cmd_pubs = {i: svc.publisher(keys.com_cmd(i), m.ComCmd) for i in (1, 2)}
         self.plan_pub = svc.publisher(keys.mpc_plan, m.MpcPlan)
@@ -108,14 +109,33 @@ class MpcService:
             self._cond.notify_all()
         self.svc.log.info("agent liveliness", robot=robot, alive=alive)
 
-    def on_param(self, _name: str, _value: object) -> None:
-        self._rebuild = True  # applied between ticks, on the control thread
+    def on_param(self, name: str, _value: object) -> None:
+        """Build the controller for the new parameters now, so that one that cannot be built
+        is refused (the runtime keeps the old scenario); it takes over between ticks."""
+        try:
+            rebuilt = self._controller(self.svc.scenario)
+        except Exception as exc:
+            raise Rejected(
+                f"parameter {name}: the controller cannot be built with it ({exc!r}); "
+                "the running one stays"
+            ) from exc
+        with self._cond:
+            self._rebuilt = rebuilt
 
     def apply_parameters(self) -> None:
-        """New parameters: a new controller that continues from the old one's state."""
-        self._rebuild = False
-        rebuilt = self._controller(self.svc.scenario)
-        rebuilt.take_state(self.supervisor.mpc)
+        """New parameters: the controller built for them continues from the old one's state.
+        If it cannot, the old controller runs on and the reason goes to ``…/error``."""
+        with self._cond:
+            rebuilt, self._rebuilt = self._rebuilt, None
+        if rebuilt is None:
+            return
+        try:
+            rebuilt.take_state(self.supervisor.mpc)
+        except Exception as exc:
+            self.svc.reject(
+                self.svc.keys.params(self.svc.name), b"", f"rebuild failed ({exc!r}); kept"
+            )
+            return
         self.supervisor.mpc = rebuilt
 
     # -- control loop (main thread) ----------------------------------------------------------
@@ -176,8 +196,7 @@ class MpcService:
                 self._sensing_done = list(clock.sensing)
             self.lockstep.handled(tick)
             self.svc.set_time(clock.header.stamp, tick)
-            if self._rebuild:
-                self.apply_parameters()
+            self.apply_parameters()
             self.control(clock.header.stamp, tick, states, footsteps, alive)
 
     def control(

@@ -8,6 +8,7 @@
 - ``<root>/planner/plan`` (queryable): a path for the goal in the payload
   (:class:`~common.messages.PlanRequest`) or the selector (``?x=2;y=1;yaw=0``); nothing is
   published. Refusals are error replies.
+- A goal's heading is wrapped to [-π, π] (one beyond ±100 rad is refused by the schema).
 - Every refusal (a :class:`~common.errors.Rejected`: goal outside the map, goal or start in
   collision, no path, malformed goal) is also answered on ``<root>/planner/error`` with the
   reason; the service keeps serving.
@@ -16,6 +17,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import threading
 from pathlib import Path
 
@@ -24,11 +26,19 @@ import zenoh
 
 from common import config as cfg
 from common import messages as m
+from common.bus import decode
 from common.errors import Rejected
+from common.geometry import wrap_angle
 from common.pair import center_pose
 from common.runtime import Service
 from services.planner.footsteps import plan_footsteps, planner_footsteps_message
 from services.planner.search import Planner, PlanResult
+
+
+def heading(yaw: float) -> float:
+    """A goal's heading in [-π, π], rad: wrapped (:func:`~common.geometry.wrap_angle`) when
+    outside; the schema has refused non-finite and absurd ones (``messages.Angle``)."""
+    return yaw if -math.pi <= yaw <= math.pi else wrap_angle(yaw)
 
 
 class PlannerService:
@@ -89,6 +99,7 @@ class PlannerService:
         )
 
     def on_goal(self, key: str, goal: m.Goal) -> None:
+        goal = msgspec.structs.replace(goal, yaw=heading(goal.yaw))
         result, (steps1, steps2) = self.plan(goal)  # PlanningError → error on …/error
         stamp, tick = self._clock
         self.path_pub.put(self.path_message(result, goal, self.path_pub.header(stamp, tick)))
@@ -108,6 +119,7 @@ class PlannerService:
         """Reply with the path; a refusal raises (the runtime replies with the error)."""
         key = str(query.key_expr)
         request = self._request_of(query)
+        request = msgspec.structs.replace(request, yaw=heading(request.yaw))
         start = tuple(request.start) if request.start is not None else None
         result, _ = self.plan(request, start)  # type: ignore[arg-type]
         goal = m.Goal(x=request.x, y=request.y, yaw=request.yaw)
@@ -118,7 +130,7 @@ class PlannerService:
     @staticmethod
     def _request_of(query: zenoh.Query) -> m.PlanRequest:
         if query.payload is not None and query.payload.to_bytes():
-            return m.decode(query.payload.to_bytes(), m.PlanRequest)
+            return decode(query.payload.to_bytes(), m.PlanRequest)
         params = dict(query.parameters)
         if not params:
             raise Rejected("no goal: give a PlanRequest payload or ?x=..;y=..;yaw=..")

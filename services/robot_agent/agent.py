@@ -42,6 +42,7 @@ from common.messages import (
     Footsteps,
     RobotState,
     Sensors,
+    clip_text,
     header,
 )
 from common.robot_model import NOMINAL_Q, servo_gains
@@ -294,8 +295,8 @@ class RobotAgent:
             mass_share_std=min(self.mass.std, MAX_STD),
             fsm_state=self.fsm.state,
             walking=self.schedule.walking,
-            reason=reason,
-            stop_requested=wanted,
+            reason=clip_text(reason),  # however long the inputs it names, receivers take it
+            stop_requested=clip_text(wanted),
             object_pose=list(table),
             plan_stamp=self.plan_stamp,
         )

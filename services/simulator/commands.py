@@ -17,6 +17,26 @@ from common.robot_model import ARM_JOINTS
 
 _ARM_SET = frozenset(ARM_JOINTS)
 
+MAX_COMMAND_LAG = 600
+"""Ticks a command may lag the simulator's tick (10 s at 60 Hz, far beyond a real-time
+run's delay); an older one is refused, as is one of a tick not yet published."""
+
+
+def check_tick(kind: str, robot: int, tick: int, current: int) -> None:
+    """Raise :class:`Rejected` unless a ``kind`` command of ``robot`` stamped ``tick`` can be
+    for the simulator's tick ``current``: not ahead of it (that tick has no sensors yet, and
+    the command would stand in for every tick up to it), at most :data:`MAX_COMMAND_LAG`
+    behind. A command never resets the simulator: only ``cmd/sim/reset`` does."""
+    if tick > current:
+        raise Rejected(
+            f"{kind} of robot {robot} for tick {tick}, ahead of the simulator's {current}"
+        )
+    if tick < current - MAX_COMMAND_LAG:
+        raise Rejected(
+            f"{kind} of robot {robot} for tick {tick}, more than {MAX_COMMAND_LAG} ticks "
+            f"behind the simulator's {current}"
+        )
+
 
 def check_commands(
     com_cmds: dict[int, ComCmd],

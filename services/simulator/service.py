@@ -38,6 +38,7 @@ from common import messages as m
 from common.errors import Rejected
 from common.runtime import Service
 from services.simulator import faults
+from services.simulator.commands import check_tick
 from services.simulator.sim import SimWorld
 from services.simulator.world import World, make_world
 
@@ -101,12 +102,14 @@ class SimService:
 
     def on_com(self, key: str, cmd: m.ComCmd) -> None:
         self._check_robot(key, cmd.robot)
+        check_tick("com_cmd", cmd.robot, cmd.header.tick, self.world.tick)
         with self._cond:
             self._com[cmd.robot] = cmd
             self._cond.notify_all()
 
     def on_arm(self, key: str, cmd: m.ArmCmd) -> None:
         self._check_robot(key, cmd.robot)
+        check_tick("arm_cmd", cmd.robot, cmd.header.tick, self.world.tick)
         with self._cond:
             self._arm[cmd.robot] = cmd
             self._cond.notify_all()
