@@ -17,6 +17,9 @@ DEFAULT_ROOT = "tandem"
 SERVICES = ("planner", "central_mpc", "robot_agent.1", "robot_agent.2", "simulator", "recorder")
 """Service names as they appear in ``<root>/<service>/...`` and ``<root>/alive/<service>``."""
 
+SIM_COMMANDS = ("slip", "push", "payload", "dropout", "reset")
+"""The simulator's commands, ``<root>/cmd/sim/<name>``."""
+
 
 def root_from_env() -> str:
     return os.environ.get("TANDEM_ROOT", DEFAULT_ROOT)
@@ -42,7 +45,7 @@ class Keys:
         return f"{self.root}/cmd/resume"
 
     def sim_cmd(self, name: str) -> str:
-        """``slip``, ``push``, ``payload``, ``dropout``, ``reset``."""
+        """One of :data:`SIM_COMMANDS`."""
         return f"{self.root}/cmd/sim/{name}"
 
     # simulator
@@ -118,6 +121,10 @@ class Keys:
             if pattern.fullmatch(rel):
                 return kind
         return None
+
+    def request_type(self, key: str) -> type[m.Message] | None:
+        """The payload type a get on the queryable ``key`` takes, or None if it takes none."""
+        return m.PlanRequest if key == self.planner_plan else None
 
 
 _TYPES: list[tuple[re.Pattern[str], type[m.Message]]] = [

@@ -396,6 +396,8 @@ class Status(Message, kw_only=True):
     counters: Annotated[dict[Name, int], Meta(max_length=1024)]
     last_error: Text = ""
     state: Name = "running"
+    inputs: Annotated[list[Annotated[str, Meta(max_length=512)]], Meta(max_length=256)] = []
+    """The keys whose payloads this service validates (its subscriptions and queryables)."""
 
 
 class Error(Message, kw_only=True):

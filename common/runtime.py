@@ -85,6 +85,9 @@ class Service:
         self._lock = threading.RLock()
         self._clock_stamp = 0.0
         self._error_pub = self.bus.publisher(self.keys.error(name), m.Error)
+        self.inputs: list[str] = []
+        """The keys this service validates (:meth:`subscribe`, :meth:`queryable`), in the
+        status: what a fuzzer sends to."""
         self._inflight = 0
         self._inflight_done = threading.Condition()
         self._signal_reason = ""
@@ -176,6 +179,7 @@ class Service:
         def on_invalid(key_str: str, payload: bytes, exc: m.DecodeError) -> None:
             self.reject(key_str, payload, str(exc))
 
+        self.inputs.append(key)
         return self.bus.subscribe(key, kind, on_message, on_invalid, direct=direct)
 
     def queryable(self, key: str, handler: Callable[[zenoh.Query], None]) -> zenoh.Queryable:
@@ -199,6 +203,7 @@ class Service:
                 except Exception as reply_exc:  # the querier may be gone; the log has it
                     self.log.error("could not reply", reason=repr(reply_exc))
 
+        self.inputs.append(key)
         return self.bus.queryable(key, on_query)
 
     def _handler_failed(self, key: str, payload: bytes, exc: Exception) -> str:
@@ -251,6 +256,7 @@ class Service:
                 counters=dict(self.counters),
                 last_error=self.last_error[:2048],
                 state=self.state,
+                inputs=list(self.inputs),
             )
 
     def _on_status(self, query: zenoh.Query) -> None:

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import json
 import math
-import threading
 import time
 from collections.abc import Iterator
 
@@ -17,38 +16,18 @@ import pytest
 
 from common import messages as m
 from common.keys import SERVICES
+from tests import answers
+from tests.answers import ErrorLog
 from tests.conftest import wait_for
 from tests.deployment import Launched
 
 
-class Errors:
-    """Every ``Error`` published under the deployment's root, in arrival order."""
-
-    def __init__(self, run: Launched) -> None:
-        self._lock = threading.Lock()
-        self._got: list[m.Error] = []
-        assert run.bus is not None
-        run.bus.subscribe(f"{run.root}/*/error", m.Error, self._add, lambda *a: None)
-
-    def _add(self, _key: str, err: m.Error) -> None:
-        with self._lock:
-            self._got.append(err)
-
-    def since(self, start: int, key: str | None = None) -> list[m.Error]:
-        with self._lock:
-            return [e for e in self._got[start:] if key is None or e.key == key]
-
-    def mark(self) -> int:
-        with self._lock:
-            return len(self._got)
-
-
 @pytest.fixture(scope="module")
-def deployment(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Launched, Errors]]:
+def deployment(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Launched, ErrorLog]]:
     run = Launched(tmp_path_factory.mktemp("limits"), ["--no-goal"], prefix="lim")
     try:
         bus = run.connect()
-        errors = Errors(run)
+        errors = ErrorLog(bus)
         wait_for(
             lambda: (
                 status_of(run, "simulator") is not None and status_of(run, "simulator").tick > 0
@@ -66,23 +45,12 @@ def deployment(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Launc
 
 def status_of(run: Launched, service: str) -> m.Status | None:
     assert run.bus is not None
-    replies = run.bus.get(run.bus.keys.status(service), timeout=5.0)
-    ok = [payload for _key, payload, good in replies if good]
-    return m.decode(ok[0], m.Status) if ok else None
+    return answers.status_of(run.bus, service)
 
 
 def assert_ticking(run: Launched, *services: str) -> None:
-    """Each service answers its status and its tick moves on."""
-    before = {s: status_of(run, s) for s in services}
-    assert all(before.values()), before
-    wait_for(
-        lambda: all(
-            (now := status_of(run, s)) is not None and now.tick > before[s].tick  # type: ignore[union-attr]
-            for s in services
-        ),
-        timeout=30,
-        what=f"{', '.join(services)} to tick on",
-    )
+    assert run.bus is not None
+    answers.assert_ticking(run.bus, *services)
     assert run.proc.poll() is None, run.log()[-3000:]
 
 
@@ -91,13 +59,8 @@ def put(run: Launched, key: str, payload: bytes) -> None:
     run.bus.session.put(key, payload)
 
 
-def wait_errors(errors: Errors, start: int, key: str, services: set[str]) -> list[m.Error]:
-    wait_for(
-        lambda: {e.service for e in errors.since(start, key)} >= services,
-        timeout=20,
-        what=f"errors on {key} from {sorted(services)}",
-    )
-    return errors.since(start, key)
+def wait_errors(errors: ErrorLog, start: int, key: str, services: set[str]) -> list[m.Error]:
+    return errors.wait(start, key, services)
 
 
 def test_a_q_d_of_1e308_gets_an_error_reply_and_the_mpc_keeps_ticking(deployment) -> None:
