@@ -1,6 +1,6 @@
 """``tandem bench NAME [options]``: run one benchmark (each prints its figures and a peer ratio).
 
-Names: bus, recorder, mpc, planner, sim, agent, deployment, realtime, campaign.
+Names: bus, recorder, mpc, planner, sim, agent, deployment, realtime, campaign, fuzz.
 """
 
 from __future__ import annotations
@@ -18,6 +18,7 @@ BENCHMARKS = {
     "deployment": "benchmarks.bench_deployment",
     "realtime": "benchmarks.bench_realtime",
     "campaign": "benchmarks.bench_campaign",
+    "fuzz": "benchmarks.bench_fuzz",
 }
 
 

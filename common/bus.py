@@ -41,20 +41,34 @@ MAX_DEPTH = 16
 parameter reply's scenario, nests 5)."""
 
 _STRING = re.compile(rb'"(?:[^"\\]++|\\.)*+"')
-_NOT_BRACKET = bytes(b for b in range(256) if b not in b"[]{}")
-_OPEN = np.zeros(256, np.int8)
-_OPEN[[ord("["), ord("{")]] = 1
-_OPEN[[ord("]"), ord("}")]] = -1
+_MARKS = bytes(b for b in range(256) if b not in b'[]{}"\\')
+"""Every byte but brackets, quotes and backslashes (deleted by ``bytes.translate``)."""
+_SQUARE = bytes.maketrans(b"{}", b"[]")
+_SHORT = 256
+"""Brackets up to this many are peeled pass by pass; more are summed with NumPy."""
+_STEP = np.zeros(256, np.int8)
+_STEP[[ord("["), ord("{")]] = 1
+_STEP[[ord("]"), ord("}")]] = -1
 
 
 def nesting_depth(data: bytes) -> int:
     """Deepest nesting of arrays and objects in the JSON text ``data`` (brackets inside
-    strings do not count), in one pass of C code: no recursion, whatever the input."""
-    brackets = _STRING.sub(b"", data).translate(None, _NOT_BRACKET)
-    if not brackets:
-        return 0
-    steps = _OPEN[np.frombuffer(brackets, np.uint8)]
-    return int(np.cumsum(steps, dtype=np.int64).max())
+    strings do not count): C loops only (translate, split, replace or a cumulative sum), no
+    recursion, whatever the input."""
+    marks = data.translate(None, _MARKS)
+    if b"\\" in marks:  # escaped quotes: find the strings properly
+        marks = _STRING.sub(b"", data).translate(None, _MARKS)
+    brackets = b"".join(marks.split(b'"')[::2]).translate(None, b'"\\')
+    if len(brackets) > _SHORT:
+        return int(np.cumsum(_STEP[np.frombuffer(brackets, np.uint8)], dtype=np.int64).max())
+    square = brackets.translate(_SQUARE)
+    depth = 0
+    while square:  # peel the innermost pairs, one level a pass
+        inner = square.replace(b"[]", b"")
+        if len(inner) == len(square):  # unbalanced: every bracket left may nest
+            return depth + len(inner)
+        square, depth = inner, depth + 1
+    return depth
 
 
 def check_payload(data: bytes) -> None:

@@ -15,6 +15,7 @@ from collections.abc import Iterator
 import pytest
 
 from common import messages as m
+from common.bus import MAX_DEPTH
 from common.keys import SERVICES
 from tests import answers
 from tests.answers import ErrorLog
@@ -98,7 +99,7 @@ def test_a_param_set_nested_1000_deep_gets_an_error_reply_from_every_service(
         put(run, run.key(f"{service}/params"), deep)
     for service in SERVICES:
         (err,) = wait_errors(errors, start, run.key(f"{service}/params"), {service})
-        assert "nested 1001 deep exceeds the limit" in err.reason, err.reason
+        assert f"nested 1001 deep exceeds the limit of {MAX_DEPTH}" in err.reason, err.reason
     assert_ticking(run, "simulator", "central_mpc")
     assert all(status_of(run, s) is not None for s in SERVICES)
 

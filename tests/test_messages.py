@@ -132,9 +132,8 @@ def test_keys_follow_the_configured_root() -> None:
 
 def test_a_payload_nested_1000_deep_is_refused_before_decoding_naming_the_depth_limit() -> None:
     deep = b'{"name": "mpc.Q_d", "value": ' + b"[" * 1000 + b"]" * 1000 + b"}"
-    with pytest.raises(
-        m.DecodeError, match=f"nested 1001 deep exceeds the limit of {bus.MAX_DEPTH}"
-    ):
+    says = f"nested 1001 deep exceeds the limit of {bus.MAX_DEPTH}"
+    with pytest.raises(m.DecodeError, match=says):
         bus.decode(deep, m.ParamSet)
 
 
