@@ -213,3 +213,17 @@ def test_a_partner_back_from_silence_without_the_plan_never_releases_the_hold(ar
     halted = walking.index(False, 50)
     assert not any(walking[halted:]), f"robot 1 walked again on tick {walking.index(True, halted)}"
     assert out1.state.reason == "partner has no plan"
+
+
+def test_a_stop_reason_of_any_length_leaves_states_every_receiver_accepts(arm):
+    _, agents, odom = make_pair(arm)
+    last: dict[int, RobotState | None] = {1: None, 2: None}
+    for tick in range(4):
+        if tick == 1:
+            agents[1].stop("stop command: " + "s" * 5000)  # a caller that skipped the schema
+        out = {i: agents[i].step(sensors(i, tick, arm, odom[i]), last[3 - i]) for i in (1, 2)}
+        last = {i: out[i].state for i in (1, 2)}
+    for i in (1, 2):
+        st = out[i].state
+        assert st.stop_requested or st.reason, st
+        assert decode(encode(st), RobotState) == st  # within TEXT_MAX, so receivers take it

@@ -133,7 +133,10 @@ class MpcService:
             rebuilt.take_state(self.supervisor.mpc)
         except Exception as exc:
             self.svc.reject(
-                self.svc.keys.params(self.svc.name), b"", f"rebuild failed ({exc!r}); kept"
+                self.svc.keys.params(self.svc.name),
+                b"",
+                f"new parameters not applied: the new controller cannot take the running "
+                f"one's state ({exc!r}); the running one stays",
             )
             return
         self.supervisor.mpc = rebuilt

@@ -19,7 +19,9 @@ and steps the physics to k + 1.
   message and the status). Status also carries the tick latency (sensors published →
   commands received) p50/p99 in µs.
 
-Faults: ``<root>/cmd/sim/{slip,push,payload,dropout,reset}``, applied between ticks.
+Faults: ``<root>/cmd/sim/{slip,push,payload,dropout,reset}``, applied between ticks. A
+command of a tick ahead of the simulator's, or far behind it, is refused
+(:func:`~services.simulator.commands.check_tick`): only ``cmd/sim/reset`` resets the run.
 """
 
 from __future__ import annotations
