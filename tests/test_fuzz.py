@@ -121,6 +121,9 @@ def test_tens_of_refused_payloads_on_every_input_are_each_answered_and_all_run_o
     deployment: Launched,
 ) -> None:
     sent = fuzz(deployment, DEFAULT_PER_KEY)
+    keys = deployment.bus.keys  # type: ignore[union-attr]
+    for key in (keys.goal, keys.stop, keys.sim_cmd("reset"), keys.state(2), keys.planner_plan):
+        assert key in sent, sorted(sent)
     assert len(sent) >= 20, sent  # every command, stream and parameter key
 
 
