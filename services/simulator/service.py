@@ -19,7 +19,9 @@ and steps the physics to k + 1.
   message and the status). Status also carries the tick latency (sensors published →
   commands received) p50/p99 in µs.
 
-Faults: ``<root>/cmd/sim/{slip,push,payload,dropout,reset}``, applied between ticks.
+Faults: ``<root>/cmd/sim/{slip,push,payload,dropout,reset}``, applied between ticks. A
+command of a tick ahead of the simulator's, or far behind it, is refused
+(:func:`~services.simulator.commands.check_tick`): only ``cmd/sim/reset`` resets the run.
 """
 
 from __future__ import annotations
@@ -38,6 +40,7 @@ from common import messages as m
 from common.errors import Rejected
 from common.runtime import Service
 from services.simulator import faults
+from services.simulator.commands import check_tick
 from services.simulator.sim import SimWorld
 from services.simulator.world import World, make_world
 
@@ -101,12 +104,14 @@ class SimService:
 
     def on_com(self, key: str, cmd: m.ComCmd) -> None:
         self._check_robot(key, cmd.robot)
+        check_tick("com_cmd", cmd.robot, cmd.header.tick, self.world.tick)
         with self._cond:
             self._com[cmd.robot] = cmd
             self._cond.notify_all()
 
     def on_arm(self, key: str, cmd: m.ArmCmd) -> None:
         self._check_robot(key, cmd.robot)
+        check_tick("arm_cmd", cmd.robot, cmd.header.tick, self.world.tick)
         with self._cond:
             self._arm[cmd.robot] = cmd
             self._cond.notify_all()
