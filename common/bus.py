@@ -28,6 +28,8 @@ from common import messages as m
 from common.keys import Keys, root_from_env
 
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
+CONGESTION = zenoh.CongestionControl.DROP
+"""Every publisher's congestion policy: a full queue towards one receiver drops for it."""
 M = TypeVar("M", bound=m.Message)
 
 
@@ -67,7 +69,12 @@ def _direct(handler: Callable[[zenoh.Sample], None]) -> zenoh.handlers.Callback:
 
 
 class TypedPublisher(Generic[M]):
-    """Publishes one message type on one key, numbering its headers."""
+    """Publishes one message type on one key, numbering its headers.
+
+    Each message goes out with zenoh source info: this publisher's entity id (its session's
+    zid and its own eid) and the header's ``seq``, so a receiver counts gaps per publishing
+    session without decoding the payload (:mod:`services.recorder.loss`).
+    """
 
     def __init__(self, publisher: zenoh.Publisher, sender: str) -> None:
         self._publisher = publisher
@@ -83,7 +90,12 @@ class TypedPublisher(Generic[M]):
         return m.Header(stamp=stamp, tick=tick, sender=self._sender, seq=seq)
 
     def put(self, msg: M) -> None:
-        self._publisher.put(m.encode(msg))
+        header = getattr(msg, "header", None)
+        if isinstance(header, m.Header):
+            info = zenoh.SourceInfo(self._publisher.id, header.seq)
+            self._publisher.put(m.encode(msg), source_info=info)
+        else:
+            self._publisher.put(m.encode(msg))
 
     def close(self) -> None:
         self._publisher.undeclare()
@@ -121,12 +133,15 @@ class Bus:
 
     # -- publish -----------------------------------------------------------------------------
 
-    def publisher(self, key: str, kind: type[M], *, reliable: bool = True) -> TypedPublisher[M]:
+    def publisher(self, key: str, kind: type[M]) -> TypedPublisher[M]:
+        """A numbering publisher on ``key`` that drops rather than blocks under congestion.
+
+        Delivery is reliable (TCP, no drop on a healthy link); only a receiver whose queue is
+        full (a stalled or slow recorder) misses messages, and it sees the gaps. A publisher
+        never waits for the slowest receiver: docs/architecture.md, "The bus layer".
+        """
         del kind  # the type documents intent; encoding is by the message itself
-        pub = self.session.declare_publisher(
-            key,
-            congestion_control=zenoh.CongestionControl.BLOCK if reliable else None,
-        )
+        pub = self.session.declare_publisher(key, congestion_control=CONGESTION)
         typed: TypedPublisher[M] = TypedPublisher(pub, self.sender)
         self._declared.append(pub)
         return typed
@@ -177,8 +192,9 @@ class Bus:
     def fifo(self, key: str, capacity: int) -> zenoh.Subscriber:
         """Every sample on ``key``, queued by zenoh for a reader thread (``try_recv``/``recv``).
 
-        No Python runs on zenoh's receiving thread; a full queue makes zenoh wait (the
-        publishers block, as under congestion), so no sample is dropped (the recorder).
+        No Python runs on zenoh's receiving thread; a full queue holds up this session's
+        receiving thread, and the router then drops what it cannot queue for this session
+        (publishers never block on it): the reader counts those from the sequence numbers.
         """
         sub = self.session.declare_subscriber(key, zenoh.handlers.FifoChannel(capacity))
         self._declared.append(sub)

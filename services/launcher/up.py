@@ -60,6 +60,8 @@ class Deployment:
         py = [sys.executable, "-m"]
         scen = ["--scenario", str(scenario_path)]
         rerun = ["--rerun", *args.rerun]
+        rerun += [f"--split-s={args.split_s}"] if args.split_s else []  # passed through
+        rerun += [f"--split-mb={args.split_mb}"] if args.split_mb else []
         sim_mode = ["--realtime"] if args.realtime else []
         self.children = [
             Child("router", [*py, "common.router", "--listen", self.endpoint]),
@@ -254,6 +256,8 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
     parser.add_argument("--exit-on-goal", action="store_true", help="stop once the goal is reached")
     parser.add_argument("--timeout", type=float, default=0.0, help="wall seconds, 0 = none")
     parser.add_argument("--out", type=Path, default=Path("runs"), help="where the MCAP goes")
+    parser.add_argument("--split-s", type=float, help="recorder: a new MCAP segment every S s")
+    parser.add_argument("--split-mb", type=float, help="recorder: a new segment every MB MiB")
     parser.add_argument("--port", type=int, default=7447, help="router port on 127.0.0.1")
     parser.add_argument("--endpoint", help="router endpoint (overrides --port)")
     parser.add_argument("--root", help="key root (default tandem)")

@@ -45,6 +45,8 @@ class RunReport:
     """Messages per key."""
     lost: int | None = None
     """Loss count written by the recorder at a clean close (None: killed recorder)."""
+    unchecked: dict[str, int] = field(default_factory=dict)
+    """Messages per key that carried no sequence number, so their loss could not be seen."""
     truncated: bool = False
     truth: list[m.Truth] = field(default_factory=list, repr=False)
     states: dict[int, list[m.RobotState]] = field(
@@ -76,7 +78,15 @@ class RunReport:
             f"true {self.true_mass:.3f} kg",
             f"messages {sum(self.keys.values())} on {len(self.keys)} keys, lost "
             f"{'unknown (recorder killed)' if self.lost is None else self.lost}",
+            *self._unchecked_lines(),
         ]
+
+    def _unchecked_lines(self) -> list[str]:
+        if not self.unchecked:
+            return []
+        keys = ", ".join(f"{k} ({n})" for k, n in sorted(self.unchecked.items()))
+        total = sum(self.unchecked.values())
+        return [f"no sequence numbers to check on {total} messages: {keys}"]
 
 
 _DECODERS = {
@@ -85,7 +95,10 @@ _DECODERS = {
 
 
 def analyse(path: Path, keys: Keys | None = None, keep: bool = False) -> RunReport:
-    """Read a run and compute its report; ``keep`` also keeps the decoded series."""
+    """Read a run (one file, or any segment of a split run) and compute its report.
+
+    ``keep`` also keeps the decoded series.
+    """
     contents = RunContents()
     report = RunReport()
     in_support = 0
@@ -139,6 +152,13 @@ def analyse(path: Path, keys: Keys | None = None, keep: bool = False) -> RunRepo
         report.goal_error_xy = math.hypot(fx - report.goal[0], fy - report.goal[1])
         report.goal_error_yaw = abs(wrap_angle(fyaw - report.goal[2]))
     loss = contents.metadata.get("loss")
-    report.lost = int(loss["total_lost"]) if loss else None
+    final = loss is not None and loss.get("final", "true") == "true"
+    report.lost = int(loss["total_lost"]) if loss and final else None
+    if loss:
+        report.unchecked = {
+            k.removeprefix("unchecked:"): int(v)
+            for k, v in loss.items()
+            if k.startswith("unchecked:")
+        }
     report.truncated = contents.truncated
     return report

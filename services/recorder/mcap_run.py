@@ -1,6 +1,7 @@
-"""One MCAP file per run: channels per key, JSON Schema per message type, periodic flush.
+"""One run as MCAP: channels per key, JSON Schema per message type, periodic flush, segments.
 
-Plain file I/O, no bus: :class:`RunWriter` takes ``(key, payload, log_time_ns)`` records.
+Plain file I/O, no bus: :class:`RunWriter` takes ``(key, payload, log_time_ns, source,
+seq)`` records.
 
 Layout (the Foxglove convention, so Foxglove Studio and the ``mcap`` CLI read it too):
 
@@ -8,16 +9,26 @@ Layout (the Foxglove convention, so Foxglove Studio and the ``mcap`` CLI read it
   JSON Schema (:func:`common.messages.json_schema`); keys that are not tandem's get no schema;
 - one *channel* per key expression, message encoding ``json``;
 - ``log_time`` = wall clock at reception, ``publish_time`` = the header's sim time (ns) when
-  the message has one, else ``log_time``;
+  the payload has a readable header, else ``log_time``;
 - attachments: the scenario and the robot model; metadata ``tandem`` (versions, command
-  line) at start and ``loss`` (messages lost per publisher) at a clean close;
+  line) at start and ``loss`` (:meth:`services.recorder.loss.LossCounter.metadata`) at the
+  close of each file;
 - zstd chunks, and :meth:`RunWriter.maybe_flush` closes the open chunk at least every
   ``flush_interval_s`` so a killed recorder loses at most about that much.
+
+The recorder never needs a payload to decode: the sequence number comes with the sample
+(zenoh source info), and a payload whose header cannot be read (malformed, nested too deep,
+over :data:`HEADER_READ_LIMIT`) is stored as it came, counted as ``unreadable:<key>``.
+
+With ``split_s`` and/or ``split_bytes`` the run is written as segments
+(:mod:`services.recorder.segments`): each is a complete MCAP (schemas, channels, metadata
+and attachments of its own, summary at its close), so a crash costs at most the open one.
+The ``loss`` of a segment counts the whole run so far, ``final`` says whether it is the last.
 """
 
 from __future__ import annotations
 
-import datetime as dt
+import contextlib
 import json
 import time
 from pathlib import Path
@@ -28,10 +39,15 @@ from mcap.writer import CompressionType, Writer
 
 from common import messages as m
 from common.keys import Keys
+from services.recorder.loss import LossCounter
+from services.recorder.segments import new_run_stem, segment_path
+
+HEADER_READ_LIMIT = 1 << 20
+"""Largest payload whose header is read for ``publish_time``, bytes."""
 
 
 class _Stamped(msgspec.Struct):
-    """Just enough of any message to count losses (other fields are ignored)."""
+    """Just enough of any message to stamp it (other fields are ignored)."""
 
     header: m.Header | None = None
 
@@ -39,77 +55,81 @@ class _Stamped(msgspec.Struct):
 _STAMPED = msgspec.json.Decoder(_Stamped)
 
 
-class LossCounter:
-    """Messages lost per publisher, from the headers' sequence numbers.
-
-    A publisher is ``(key, sender)``. A gap in ``seq`` counts as lost; a lower ``seq`` than
-    expected means the publisher restarted, which is counted, not lost.
-    """
-
-    def __init__(self) -> None:
-        self._next: dict[tuple[str, str], int] = {}
-        self.lost: dict[str, int] = {}
-        self.received: dict[str, int] = {}
-        self.restarts: dict[str, int] = {}
-
-    def observe(self, key: str, sender: str, seq: int) -> None:
-        name = f"{key}#{sender}"
-        expected = self._next.get((key, sender))
-        self.received[name] = self.received.get(name, 0) + 1
-        if expected is not None:
-            if seq > expected:
-                self.lost[name] = self.lost.get(name, 0) + seq - expected
-            elif seq < expected:
-                self.restarts[name] = self.restarts.get(name, 0) + 1
-        self.lost.setdefault(name, 0)
-        self._next[(key, sender)] = seq + 1
-
-    @property
-    def total_lost(self) -> int:
-        return sum(self.lost.values())
+def header_stamp_ns(payload: bytes) -> int | None:
+    """The header's sim time in ns, or None when the payload has no readable header."""
+    if len(payload) > HEADER_READ_LIMIT:
+        return None
+    try:
+        stamped = _STAMPED.decode(payload)
+    except Exception:  # malformed, foreign, or nested past msgspec's recursion limit
+        return None
+    return None if stamped.header is None else int(stamped.header.stamp * 1e9)
 
 
-def new_run_path(out_dir: Path, prefix: str = "run") -> Path:
-    """A file name no earlier run has: ``run-YYYYmmdd-HHMMSS[-n].mcap``."""
-    out_dir.mkdir(parents=True, exist_ok=True)
-    stamp = dt.datetime.now().strftime("%Y%m%d-%H%M%S")
-    path = out_dir / f"{prefix}-{stamp}.mcap"
-    n = 1
-    while path.exists():
-        path = out_dir / f"{prefix}-{stamp}-{n}.mcap"
-        n += 1
-    return path
+def new_run_path(out_dir: Path, prefix: str = "run", segmented: bool = False) -> Path:
+    """A run no earlier run has, as a stem (``<out>/<prefix>-YYYYmmdd-HHMMSS[-n]``)."""
+    return new_run_stem(out_dir, prefix, segmented)
 
 
 class RunWriter:
-    """Writes one run; never overwrites (the file is opened exclusively)."""
+    """Writes one run; never overwrites (each file is opened exclusively).
+
+    ``run`` is the run's stem: the file is ``<run>.mcap``, or ``<run>_000.mcap``… when
+    ``split_s`` (wall seconds per segment) or ``split_bytes`` (bytes per segment) is set.
+    """
 
     def __init__(
         self,
-        path: Path,
+        run: Path,
         keys: Keys,
         *,
         metadata: dict[str, str] | None = None,
         attachments: dict[str, tuple[str, bytes]] | None = None,
         flush_interval_s: float = 0.5,
         chunk_size: int = 1 << 20,
+        split_s: float | None = None,
+        split_bytes: int | None = None,
     ) -> None:
-        self.path = path
+        self.run = run
         self.keys = keys
-        self._file: BinaryIO = open(path, "xb")  # noqa: SIM115 — closed in close()
-        self._writer = Writer(self._file, chunk_size=chunk_size, compression=CompressionType.ZSTD)
+        self.metadata = metadata or {}
+        self.attachments = attachments or {}
+        self.chunk_size = chunk_size
+        self.split_s = split_s
+        self.split_bytes = split_bytes
+        self.segmented = bool(split_s or split_bytes)
+        self.paths: list[Path] = []
+        self.loss = LossCounter()
+        self.unreadable: dict[str, int] = {}
+        """Messages per key stored without a readable header."""
+        self.count = 0
+        self.flush_interval_s = flush_interval_s
+        self._closed = False
+        self._open(0)
+
+    @property
+    def path(self) -> Path:
+        """The run's first file (names the whole run: :func:`segments.segments_of`)."""
+        return self.paths[0]
+
+    def _open(self, index: int) -> None:
+        path = segment_path(self.run, index) if self.segmented else self.run.with_suffix(".mcap")
+        self._file: BinaryIO = open(path, "xb")  # noqa: SIM115 — closed in _finish()
+        self.paths.append(path)
+        self._writer = Writer(
+            self._file, chunk_size=self.chunk_size, compression=CompressionType.ZSTD
+        )
         self._writer.start(profile="", library="tandem-recorder")
         self._schemas: dict[type, int] = {}
         self._channels: dict[str, int] = {}
-        self.loss = LossCounter()
-        self.count = 0
-        self.flush_interval_s = flush_interval_s
-        self._last_flush = time.monotonic()
-        self._closed = False
-        if metadata:
-            self._writer.add_metadata("tandem", metadata)
+        self._opened_at = time.monotonic()
+        self._last_flush = self._opened_at
+        if self.metadata:
+            self._writer.add_metadata("tandem", self.metadata)
+        if self.segmented:
+            self._writer.add_metadata("segment", {"index": str(index), "run": self.run.name})
         now = time.time_ns()
-        for name, (media_type, data) in (attachments or {}).items():
+        for name, (media_type, data) in self.attachments.items():
             self._writer.add_attachment(
                 create_time=now, log_time=now, name=name, media_type=media_type, data=data
             )
@@ -136,17 +156,23 @@ class RunWriter:
         self._channels[key] = channel
         return channel
 
-    def write(self, key: str, payload: bytes, log_time_ns: int) -> None:
-        """Record one message; count losses from its header if it has one."""
-        publish_time = log_time_ns
-        try:
-            stamped = _STAMPED.decode(payload)
-        except (msgspec.DecodeError, msgspec.ValidationError):
-            stamped = None  # not ours or malformed: recorded as it came
-        if stamped is not None and stamped.header is not None:
-            h = stamped.header
-            self.loss.observe(key, h.sender, h.seq)
-            publish_time = int(h.stamp * 1e9)
+    def write(
+        self,
+        key: str,
+        payload: bytes,
+        log_time_ns: int,
+        source: str | None = None,
+        seq: int | None = None,
+    ) -> None:
+        """Record one message; ``source``/``seq`` (zenoh source info) count the losses."""
+        if self._split_due():
+            self._roll()
+        self.loss.observe(key, source, seq)
+        publish_time = header_stamp_ns(payload)
+        if publish_time is None:
+            publish_time = log_time_ns
+            if self.keys.message_type(key) is not None:
+                self.unreadable[key] = self.unreadable.get(key, 0) + 1
         self._writer.add_message(
             channel_id=self._channel(key),
             log_time=log_time_ns,
@@ -157,8 +183,20 @@ class RunWriter:
         self.count += 1
         self.maybe_flush()
 
+    def _split_due(self) -> bool:
+        if self.split_s and time.monotonic() - self._opened_at >= self.split_s:
+            return True
+        return bool(self.split_bytes and self._file.tell() >= self.split_bytes)
+
+    def _roll(self) -> None:
+        """Finish the open segment (readable from now on) and open the next."""
+        self._finish(final=False)
+        self._open(len(self.paths))
+
     def maybe_flush(self) -> None:
-        if time.monotonic() - self._last_flush >= self.flush_interval_s:
+        if self.segmented and self._split_due():
+            self._roll()
+        elif time.monotonic() - self._last_flush >= self.flush_interval_s:
             self.flush()
 
     def flush(self) -> None:
@@ -166,18 +204,28 @@ class RunWriter:
         self._writer.flush()
         self._last_flush = time.monotonic()
 
-    def close(self) -> None:
-        """Write the loss counts and the summary; the file is complete after this."""
-        if self._closed:
-            return
-        self._closed = True
+    def _finish(self, final: bool) -> None:
         self._writer.add_metadata(
             "loss",
             {
-                "total_lost": str(self.loss.total_lost),
+                **self.loss.metadata(),
                 "messages": str(self.count),
-                **{f"lost:{k}": str(v) for k, v in sorted(self.loss.lost.items())},
+                "final": str(final).lower(),
+                **{f"unreadable:{k}": str(v) for k, v in sorted(self.unreadable.items())},
             },
         )
         self._writer.finish()
         self._file.close()
+
+    def close(self) -> None:
+        """Write the loss counts and the summary; the run is complete after this."""
+        if self._closed:
+            return
+        self._closed = True
+        self._finish(final=True)
+
+    def abandon(self) -> None:
+        """Close the open file as it stands (after a write failed: no summary is attempted)."""
+        self._closed = True
+        with contextlib.suppress(OSError):  # what the OS has is what the file holds
+            self._file.close()

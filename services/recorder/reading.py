@@ -2,7 +2,8 @@
 
 The records are streamed in file order with :class:`mcap.stream_reader.StreamReader`, so a
 missing summary is no obstacle; a truncated last record ends the stream quietly and
-:attr:`RunContents.truncated` says so.
+:attr:`RunContents.truncated` says so. A run written as segments is read whole from the path
+of any of its segments (:func:`services.recorder.segments.segments_of`).
 """
 
 from __future__ import annotations
@@ -15,6 +16,8 @@ from pathlib import Path
 from mcap.exceptions import McapError
 from mcap.records import Attachment, Channel, Footer, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
+
+from services.recorder.segments import segments_of
 
 
 @dataclass(frozen=True)
@@ -35,12 +38,25 @@ class RunContents:
     metadata: dict[str, dict[str, str]] = field(default_factory=dict)
     schemas: dict[str, bytes] = field(default_factory=dict)
     truncated: bool = False
-    """The file ends without a footer (its writer was killed)."""
+    """A file ends without a footer (its writer was killed)."""
+    files: list[Path] = field(default_factory=list)
+    """The files read, in order (the segments of a split run)."""
 
 
 def iter_run(path: Path, contents: RunContents | None = None) -> Iterator[RecordedMessage]:
-    """Messages in file order; fills ``contents`` (attachments, metadata) as it goes."""
+    """The run's messages in file order (every segment); fills ``contents`` as it goes.
+
+    Metadata of a later segment replaces an earlier one's of the same name.
+    """
     contents = contents if contents is not None else RunContents()
+    for file in segments_of(path):
+        yield from iter_file(file, contents)
+
+
+def iter_file(path: Path, contents: RunContents | None = None) -> Iterator[RecordedMessage]:
+    """Messages of one file in file order; fills ``contents`` (attachments, metadata)."""
+    contents = contents if contents is not None else RunContents()
+    contents.files.append(path)
     schemas: dict[int, Schema] = {}
     channels: dict[int, Channel] = {}
     footer_seen = False
@@ -77,7 +93,7 @@ def iter_run(path: Path, contents: RunContents | None = None) -> Iterator[Record
                 contents.metadata[record.name] = dict(record.metadata)
             elif isinstance(record, Footer):
                 footer_seen = True
-    contents.truncated = not footer_seen
+    contents.truncated = contents.truncated or not footer_seen
 
 
 def read_run(path: Path) -> tuple[list[RecordedMessage], RunContents]:
@@ -90,7 +106,8 @@ def read_run(path: Path) -> tuple[list[RecordedMessage], RunContents]:
 def recover(path: Path, out: Path) -> int:
     """Rewrite a killed recorder's file as a complete MCAP (summary, index); returns messages.
 
-    Channels, schemas, attachments and metadata are carried over as they were.
+    One file (a segment of a split run on its own). Channels, schemas, attachments and
+    metadata are carried over as they were; what follows the last whole record is dropped.
     """
     from mcap.writer import CompressionType, Writer
 
@@ -101,7 +118,7 @@ def recover(path: Path, out: Path) -> int:
         writer.start(profile="", library="tandem-recorder (recovered)")
         schema_ids: dict[str, int] = {}
         channel_ids: dict[str, int] = {}
-        for msg in iter_run(path, contents):
+        for msg in iter_file(path, contents):
             if msg.schema and msg.schema not in schema_ids:
                 schema_ids[msg.schema] = writer.register_schema(
                     msg.schema, "jsonschema", contents.schemas[msg.schema]
