@@ -163,11 +163,17 @@ class RunWriter:
         log_time_ns: int,
         source: str | None = None,
         seq: int | None = None,
+        *,
+        own: bool = False,
     ) -> None:
-        """Record one message; ``source``/``seq`` (zenoh source info) count the losses."""
+        """Record one message; ``source``/``seq`` (zenoh source info) count the losses.
+
+        ``own``: a record the recorder makes itself (liveliness), not a sample to check.
+        """
         if self._split_due():
             self._roll()
-        self.loss.observe(key, source, seq)
+        if not own:
+            self.loss.observe(key, source, seq)
         publish_time = header_stamp_ns(payload)
         if publish_time is None:
             publish_time = log_time_ns

@@ -138,6 +138,7 @@ class Recorder:
         rec = open_stream(target, recording_id=run.name)
         self.rerun = RerunWorker(rec, svc.keys, svc.log, svc.scenario) if rec else None
         self._queue: queue.SimpleQueue[tuple[str, bytes, int] | None] = queue.SimpleQueue()
+        """Liveliness changes, recorded as the recorder's own records."""
         self._thread = threading.Thread(target=self._drain, name="mcap-writer", daemon=True)
         self._error_pub = svc.publisher(svc.keys.error(svc.name), m.Error)
         self.recording = True
@@ -180,7 +181,8 @@ class Recorder:
                 while (sample := self._sub.try_recv()) is not None:
                     self._record_sample(sample)
                 return
-            self._record(*item)
+            key, payload, t_ns = item
+            self._record(key, payload, t_ns, own=True)
 
     def _record_sample(self, sample: zenoh.Sample) -> None:
         source, seq = source_of(sample)
@@ -193,11 +195,13 @@ class Recorder:
         t_ns: int,
         source: str | None = None,
         seq: int | None = None,
+        *,
+        own: bool = False,
     ) -> None:
         if not self.recording:
             self.writer.loss.missed += 1
             return
-        self._guarded(lambda: self.writer.write(key, payload, t_ns, source, seq))
+        self._guarded(lambda: self.writer.write(key, payload, t_ns, source, seq, own=own))
         if not self.recording:
             self.writer.loss.missed += 1
             return
