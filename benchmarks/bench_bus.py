@@ -24,11 +24,10 @@ import threading
 import time
 
 import numpy as np
-import zenoh
 
 from benchmarks.machine import machine_summary
 from common import messages as m
-from common.bus import Bus, BusConfig
+from common.bus import CONGESTION, Bus, BusConfig
 from common.net import free_port
 
 
@@ -54,9 +53,7 @@ def measure(endpoint: str, count: int, typed: bool) -> tuple[np.ndarray, int]:
             pub = pub_bus.publisher(key, m.ComCmd)
         else:
             sub_bus.subscribe_raw(key, lambda _s: arrived.set())
-            raw_pub = pub_bus.session.declare_publisher(
-                key, congestion_control=zenoh.CongestionControl.BLOCK
-            )
+            raw_pub = pub_bus.session.declare_publisher(key, congestion_control=CONGESTION)
             raw = m.encode(_sample_msg(m.Header(stamp=0.0, tick=0, sender="bench-pub", seq=0)))
         time.sleep(1.0)  # let the subscription reach the publisher through the router
         lat = np.empty(count)
