@@ -18,7 +18,7 @@ from mcap.reader import make_reader
 from services.launcher.up import Deployment, build_parser
 from services.recorder.analysis import analyse
 from services.recorder.reading import read_run
-from tests.conftest import PYTHON, ROOT, BusEnv
+from tests.conftest import PYTHON, ROOT, BusEnv, wait_for
 from tests.test_recorder import start_recorder
 
 
@@ -94,10 +94,11 @@ def test_a_killed_split_recorder_costs_only_its_open_segment_and_recover_repairs
     bus_env: BusEnv, tmp_path: Path
 ) -> None:
     out = tmp_path / "killed"
-    recorder = start_recorder(bus_env, out, "--split-s", "1.0")
+    recorder = start_recorder(bus_env, out, "--split-s", "1.5", "--flush-interval", "0.1")
     key = f"{bus_env.root}/robot/2/com_cmd"
     loader = _load(bus_env, key, 100000, 400)
-    time.sleep(3.6)
+    wait_for(lambda: len(list(out.glob("*.mcap"))) >= 3, timeout=30, what="a third segment")
+    time.sleep(0.6)  # chunks of the third segment are on disk, its summary is not
     recorder.kill9()
     loader.kill()
     loader.wait()
