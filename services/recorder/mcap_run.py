@@ -40,7 +40,7 @@ from mcap.writer import CompressionType, Writer
 from common import messages as m
 from common.keys import Keys
 from services.recorder.loss import LossCounter
-from services.recorder.segments import new_run_stem, segment_path
+from services.recorder.segments import segment_path
 
 HEADER_READ_LIMIT = 1 << 20
 """Largest payload whose header is read for ``publish_time``, bytes."""
@@ -64,11 +64,6 @@ def header_stamp_ns(payload: bytes) -> int | None:
     except Exception:  # malformed, foreign, or nested past msgspec's recursion limit
         return None
     return None if stamped.header is None else int(stamped.header.stamp * 1e9)
-
-
-def new_run_path(out_dir: Path, prefix: str = "run", segmented: bool = False) -> Path:
-    """A run no earlier run has, as a stem (``<out>/<prefix>-YYYYmmdd-HHMMSS[-n]``)."""
-    return new_run_stem(out_dir, prefix, segmented)
 
 
 class RunWriter:

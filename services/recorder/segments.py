@@ -39,13 +39,13 @@ def segments_of(path: Path) -> list[Path]:
         return [path]
     run = found.group("run")
     indexed = []
-    for candidate in path.parent.glob(f"{glob_escape(run)}_*.mcap"):
+    for candidate in path.parent.glob(f"{_glob_escape(run)}_*.mcap"):
         match = _SEGMENT.match(candidate.name)
         if match is not None and match.group("run") == run:
             indexed.append((int(match.group("index")), candidate))
     return [p for _, p in sorted(indexed)] or [path]
 
 
-def glob_escape(text: str) -> str:
+def _glob_escape(text: str) -> str:
     """``text`` with glob metacharacters made literal."""
     return re.sub(r"([*?\[])", r"[\1]", text)

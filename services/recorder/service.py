@@ -42,7 +42,7 @@ import zenoh
 from common import config as cfg
 from common import messages as m
 from common.runtime import Service
-from services.recorder.mcap_run import RunWriter, new_run_path
+from services.recorder.mcap_run import RunWriter
 from services.recorder.rerun_sink import (
     DEFAULT_GRPC_PORT,
     DEFAULT_WEB_PORT,
@@ -50,6 +50,7 @@ from services.recorder.rerun_sink import (
     RerunWorker,
     open_stream,
 )
+from services.recorder.segments import new_run_stem
 
 ROBOT_MODEL = Path(__file__).resolve().parents[2] / "common" / "assets" / "robot.xml"
 _PACKAGES = ("tandem", "eclipse-zenoh", "mujoco", "pin", "piqp", "rerun-sdk", "mcap", "msgspec")
@@ -63,6 +64,13 @@ def versions() -> dict[str, str]:
         except importlib.metadata.PackageNotFoundError:
             out[name] = "not installed"
     return out
+
+
+def _positive(text: str) -> float:
+    value = float(text)
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"must be > 0, got {text}")
+    return value
 
 
 def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.ArgumentParser:
@@ -83,10 +91,10 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
     )
     parser.add_argument("--prefix", default="run", help="file name prefix")
     parser.add_argument(
-        "--split-s", type=float, help="start a new segment <run>_NNN.mcap every S wall seconds"
+        "--split-s", type=_positive, help="start a new segment <run>_NNN.mcap every S wall seconds"
     )
     parser.add_argument(
-        "--split-mb", type=float, help="start a new segment once the current one has MB MiB"
+        "--split-mb", type=_positive, help="start a new segment once the current one has MB MiB"
     )
     return parser
 
@@ -114,7 +122,7 @@ class Recorder:
     def __init__(self, svc: Service, args: argparse.Namespace, scenario_text: bytes) -> None:
         self.svc = svc
         split_bytes = int(args.split_mb * (1 << 20)) if args.split_mb else None
-        run = new_run_path(args.out, args.prefix, segmented=bool(args.split_s or split_bytes))
+        run = new_run_stem(args.out, args.prefix, segmented=bool(args.split_s or split_bytes))
         attachments = {"scenario.toml": ("application/toml", scenario_text)}
         if ROBOT_MODEL.exists():
             attachments["robot.xml"] = ("application/xml", ROBOT_MODEL.read_bytes())
