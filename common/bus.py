@@ -7,6 +7,12 @@ Every process reaches the others only through the router endpoint it is given (d
 - ``TANDEM_ZENOH_MODE``: ``client`` (default) or ``peer``
 - ``TANDEM_ZENOH_CONFIG``: a zenoh JSON5 config file, applied before the two above
 - ``TANDEM_ROOT``: key root, default ``tandem``
+- ``TANDEM_SECRETS``: a folder made by ``tandem certs``: the session is secure (mutual TLS
+  with ``TANDEM_HOST``'s certificate, default ``localhost``; the password of its user,
+  ``TANDEM_ZENOH_USER``, default the session's sender: the service's name)
+
+Without secrets an endpoint off the host is refused (``TANDEM_INSECURE=1`` allows it):
+:func:`common.security.zenoh_config.check_plain`.
 
 Payloads are JSON (:mod:`common.messages`); the encoding field is never relied on, since the
 ``zenoh`` CLI sends ``zenoh/bytes``. Every payload taken off the bus goes through
@@ -30,6 +36,8 @@ import zenoh
 
 from common import messages as m
 from common.keys import Keys, root_from_env
+from common.security.certs import Secrets
+from common.security.zenoh_config import check_plain, secure_client
 
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 CONGESTION = zenoh.CongestionControl.DROP
@@ -104,19 +112,31 @@ class BusConfig:
     mode: str = "client"
     config_file: Path | None = None
     root: str = "tandem"
+    secrets: Path | None = None
+    """A folder made by ``tandem certs``: TLS and a password (:mod:`common.security`)."""
+    host: str = "localhost"
+    """Whose certificate this session presents (a host of the secrets folder)."""
+    user: str | None = None
+    """The bus user it authenticates as; None: the :class:`Bus`'s sender."""
 
     @classmethod
     def from_env(cls) -> BusConfig:
         connect = os.environ.get("TANDEM_ZENOH_CONNECT", DEFAULT_ENDPOINT)
         config_file = os.environ.get("TANDEM_ZENOH_CONFIG")
+        secrets = os.environ.get("TANDEM_SECRETS")
         return cls(
             connect=tuple(e.strip() for e in connect.split(",") if e.strip()),
             mode=os.environ.get("TANDEM_ZENOH_MODE", "client"),
             config_file=Path(config_file) if config_file else None,
             root=root_from_env(),
+            secrets=Path(secrets) if secrets else None,
+            host=os.environ.get("TANDEM_HOST", "localhost"),
+            user=os.environ.get("TANDEM_ZENOH_USER") or None,
         )
 
-    def zenoh_config(self) -> zenoh.Config:
+    def zenoh_config(self, user: str | None = None) -> zenoh.Config:
+        """The session's config; ``user`` is the bus user when :attr:`user` is not set."""
+        check_plain(self.connect, secure=self.secrets is not None)
         conf = zenoh.Config.from_file(str(self.config_file)) if self.config_file else zenoh.Config()
         conf.insert_json5("mode", f'"{self.mode}"')
         endpoints = ", ".join(f'"{e}"' for e in self.connect)
@@ -124,6 +144,11 @@ class BusConfig:
         if self.mode == "client":
             # A service must not come up talking to nobody: fail if the router is absent.
             conf.insert_json5("scouting/multicast/enabled", "false")
+        if self.secrets is not None:
+            name = self.user or user
+            if name is None:
+                raise ValueError("a secure session needs a user (BusConfig.user)")
+            secure_client(conf, Secrets(self.secrets), self.host, name)
         return conf
 
 
@@ -191,7 +216,7 @@ class Bus:
     _declared: list = field(init=False, default_factory=list)
 
     def __post_init__(self) -> None:
-        self.session = zenoh.open(self.config.zenoh_config())
+        self.session = zenoh.open(self.config.zenoh_config(self.sender))
         self.keys = Keys(self.config.root)
 
     # -- publish -----------------------------------------------------------------------------

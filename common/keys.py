@@ -11,6 +11,7 @@ import re
 from dataclasses import dataclass
 
 from common import messages as m
+from common.config import RUNTIME_PARAMS
 
 DEFAULT_ROOT = "tandem"
 
@@ -152,3 +153,125 @@ _TYPES: list[tuple[re.Pattern[str], type[m.Message]]] = [
         (r"[a-z_]+(\.[12])?/params", m.ParamSet),
     ]
 ]
+
+
+# -- who does what on the bus ----------------------------------------------------------------
+
+OPERATOR = "operator"
+"""The person's bus user: the zenoh CLI with the documented commands and read access."""
+LAUNCHER = "launcher"
+"""``tandem up``'s own session: sends the goal and watches the run."""
+
+
+def runtime_param_services() -> tuple[str, ...]:
+    """The services whose ``…/params`` take a put (:data:`common.config.RUNTIME_PARAMS`)."""
+    return tuple(s for s in SERVICES if s.split(".")[0] in RUNTIME_PARAMS)
+
+
+@dataclass(frozen=True)
+class Grants:
+    """What one bus user does on the bus: the keys (or key expressions) of each kind of act.
+
+    The one source of who owns what: the router's access control (:mod:`common.security.acl`)
+    is generated from :func:`grants`, and a user may do nothing it does not list.
+    """
+
+    puts: tuple[str, ...] = ()
+    """Keys it publishes on (it owns them, commands and ``…/params`` puts aside)."""
+    subscribes: tuple[str, ...] = ()
+    """Key expressions it subscribes to, exactly as declared."""
+    queryables: tuple[str, ...] = ()
+    """Keys it answers queries on."""
+    queries: tuple[str, ...] = ()
+    """Key expressions it sends queries (gets) to."""
+    tokens: tuple[str, ...] = ()
+    """Liveliness tokens it declares."""
+    watches: tuple[str, ...] = ()
+    """Liveliness key expressions it subscribes to or queries."""
+
+    def __add__(self, other: Grants) -> Grants:
+        return Grants(*(getattr(self, f) + getattr(other, f) for f in Grants.__dataclass_fields__))
+
+
+def _service(keys: Keys, name: str) -> Grants:
+    """What every :class:`common.runtime.Service` does: its error key, status and params
+    queryables, a subscriber on its params, its liveliness token."""
+    return Grants(
+        puts=(keys.error(name),),
+        subscribes=(keys.params(name),),
+        queryables=(keys.status(name), keys.params(name)),
+        tokens=(keys.alive(name),),
+    )
+
+
+def _agent(keys: Keys, robot: int) -> Grants:
+    partner = 2 if robot == 1 else 1
+    return _service(keys, f"robot_agent.{robot}") + Grants(
+        puts=(keys.footsteps(robot), keys.arm_cmd(robot), keys.state(robot)),
+        subscribes=(
+            keys.clock,
+            keys.sensors(robot),
+            keys.state(partner),
+            keys.planner_footsteps,
+            keys.stop,
+            keys.resume,
+        ),
+        watches=(keys.alive(f"robot_agent.{partner}"), keys.alive("central_mpc")),
+    )
+
+
+def grants(keys: Keys) -> dict[str, Grants]:
+    """Per bus user (each service, the launcher, the operator), what it may do under ``keys``.
+
+    Each service's code declares exactly these (``tests/test_security.py`` runs the
+    deployment under the access control generated from this table).
+    """
+    both = (1, 2)
+    return {
+        "simulator": _service(keys, "simulator")
+        + Grants(
+            puts=(keys.clock, keys.truth, *(keys.sensors(i) for i in both)),
+            subscribes=(
+                *(k for i in both for k in (keys.com_cmd(i), keys.arm_cmd(i), keys.footsteps(i))),
+                keys.planner_footsteps,
+                *(keys.sim_cmd(name) for name in SIM_COMMANDS),
+            ),
+            watches=(keys.alive("*"),),
+        ),
+        "robot_agent.1": _agent(keys, 1),
+        "robot_agent.2": _agent(keys, 2),
+        "central_mpc": _service(keys, "central_mpc")
+        + Grants(
+            puts=(*(keys.com_cmd(i) for i in both), keys.mpc_plan),
+            subscribes=(
+                keys.clock,
+                *(k for i in both for k in (keys.state(i), keys.footsteps(i))),
+            ),
+            watches=(keys.alive("*"),),
+        ),
+        "planner": _service(keys, "planner")
+        + Grants(
+            puts=(keys.planner_path, keys.planner_footsteps),
+            subscribes=(keys.goal, keys.clock, *(keys.state(i) for i in both)),
+            queryables=(keys.planner_plan,),
+        ),
+        "recorder": _service(keys, "recorder")
+        + Grants(subscribes=(keys.everything,), watches=(keys.alive_all,)),
+        LAUNCHER: Grants(
+            puts=(keys.goal,),
+            subscribes=(keys.truth, *(keys.state(i) for i in both)),
+            watches=(keys.alive("*"),),
+        ),
+        OPERATOR: Grants(
+            puts=(
+                keys.goal,
+                keys.stop,
+                keys.resume,
+                *(keys.sim_cmd(name) for name in SIM_COMMANDS),
+                *(keys.params(s) for s in runtime_param_services()),
+            ),
+            subscribes=(keys.everything,),
+            queries=(keys.status("*"), keys.params("*"), keys.planner_plan),
+            watches=(keys.alive_all,),
+        ),
+    }

@@ -3,6 +3,14 @@
 Listen endpoints come from ``--listen`` (repeatable) or ``TANDEM_ROUTER_LISTEN``
 (comma-separated), default ``tcp/127.0.0.1:7447``. In a container listen on
 ``tcp/0.0.0.0:7447`` and publish the port on 127.0.0.1 only.
+
+With ``--secrets DIR`` (or ``TANDEM_SECRETS``, a folder made by ``tandem certs``) the router
+is secure: it listens on ``tls/`` endpoints with the certificate of its host (``--host`` or
+``TANDEM_HOST``, default ``localhost``), requires every client's certificate from the same
+CA, a user name and password, and applies the access control generated from
+:func:`common.keys.grants` for the key root (``TANDEM_ROOT``); what it refuses is logged
+(:mod:`common.security.denials`). Without it the router listens on loopback only, unless
+``TANDEM_INSECURE=1`` (:func:`common.security.zenoh_config.check_plain`).
 """
 
 from __future__ import annotations
@@ -10,21 +18,37 @@ from __future__ import annotations
 import argparse
 import os
 import threading
+from pathlib import Path
 
 import zenoh
 
+from common.keys import Keys, root_from_env
 from common.logs import get_logger
+from common.security import denials
+from common.security.certs import Secrets
+from common.security.zenoh_config import check_plain, secure_router
 from common.stopping import StopSignals
 
 DEFAULT_LISTEN = "tcp/127.0.0.1:7447"
 
 
-def router_config(listen: list[str], config_file: str | None = None) -> zenoh.Config:
+def router_config(
+    listen: list[str],
+    config_file: str | None = None,
+    secrets: Secrets | None = None,
+    host: str = "localhost",
+    root: str | None = None,
+) -> zenoh.Config:
+    """The router's zenoh config; secure (TLS, passwords, access control) with ``secrets``.
+    Raises :class:`~common.security.zenoh_config.InsecureLink` for a plain link off the host."""
+    check_plain(listen, secure=secrets is not None)
     conf = zenoh.Config.from_file(config_file) if config_file else zenoh.Config()
     conf.insert_json5("mode", '"router"')
     conf.insert_json5("listen/endpoints", "[" + ", ".join(f'"{e}"' for e in listen) + "]")
     # Peers find the router by its endpoint, never by multicast on the host's network.
     conf.insert_json5("scouting/multicast/enabled", "false")
+    if secrets is not None:
+        secure_router(conf, secrets, host, Keys(root or root_from_env()))
     return conf
 
 
@@ -36,6 +60,17 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
         help="endpoint to listen on (repeatable; default tcp/127.0.0.1:7447)",
     )
     parser.add_argument("--config", help="zenoh JSON5 config file applied first")
+    parser.add_argument(
+        "--secrets",
+        type=Path,
+        default=os.environ.get("TANDEM_SECRETS") or None,
+        help="folder made by `tandem certs`: TLS, passwords, access control (TANDEM_SECRETS)",
+    )
+    parser.add_argument(
+        "--host",
+        default=os.environ.get("TANDEM_HOST", "localhost"),
+        help="whose certificate to listen with (TANDEM_HOST, default localhost)",
+    )
     return parser
 
 
@@ -48,8 +83,17 @@ def run(args: argparse.Namespace) -> int:
     ]
     stop = threading.Event()
     StopSignals(stop, log).install()
-    session = zenoh.open(router_config(listen, args.config))
-    log.info("router up", listen=",".join(listen), zid=str(session.zid()))
+    secrets = Secrets(args.secrets) if args.secrets else None
+    conf = router_config(listen, args.config, secrets, args.host)
+    if secrets is not None:
+        denials.capture(log)
+    session = zenoh.open(conf)
+    log.info(
+        "router up",
+        listen=",".join(listen),
+        zid=str(session.zid()),
+        security="tls+usrpwd+acl" if secrets else "none (loopback)",
+    )
     stop.wait()
     session.close()
     log.info("router stopped")

@@ -3,9 +3,12 @@
 :class:`Launched` starts the launcher on a free port under a fresh key root, writes its log
 to a file, and gives the test a bus session (:meth:`connect`), the latest message of any key
 it asked to keep, the real ``zenoh`` CLI pointed at the deployment's router, and what the log
-says (the MCAP path, a service's pid). :func:`assert_transport_ok` is the paper's task judged
-from a run's report: goal reached, no collision, ZMP in support, CoMs within the arms' range
-(:func:`assert_carried_safely` all but the goal); :func:`read_messages` reads one key back.
+says (the MCAP path, a service's pid). With ``secrets`` (a folder from
+:func:`common.security.certs.generate`) the deployment is secure (``--secrets``): the
+test's session and the CLI are the operator, over mutual TLS with its password.
+:func:`assert_transport_ok` is the paper's task judged from a run's report: goal reached, no
+collision, ZMP in support, CoMs within the arms' range (:func:`assert_carried_safely` all but
+the goal); :func:`read_messages` reads one key back.
 """
 
 from __future__ import annotations
@@ -23,8 +26,11 @@ from typing import TypeVar
 from common import config as cfg
 from common import messages as m
 from common.bus import Bus, BusConfig
+from common.keys import OPERATOR
 from common.net import free_port, port_open
 from common.pair import arm_reach
+from common.security.certs import Secrets
+from common.security.zenoh_config import write_cli_config
 from services.recorder.analysis import RunReport
 from services.recorder.reading import iter_run
 from tests.conftest import ROOT, ZENOH_CLI, wait_for
@@ -40,9 +46,19 @@ class Launched:
     """
 
     def __init__(
-        self, tmp: Path, args: list[str], prefix: str = "t", *, sigint_ignored: bool = False
+        self,
+        tmp: Path,
+        args: list[str],
+        prefix: str = "t",
+        *,
+        sigint_ignored: bool = False,
+        secrets: Secrets | None = None,
     ) -> None:
-        self.endpoint = f"tcp/127.0.0.1:{free_port()}"
+        self.secrets = secrets
+        self.endpoint = f"{'tls' if secrets else 'tcp'}/127.0.0.1:{free_port()}"
+        self.cli_config = write_cli_config(secrets, self.endpoint) if secrets else None
+        if secrets is not None:
+            args = [*args, "--secrets", str(secrets.root)]
         self.root = f"{prefix}{uuid.uuid4().hex[:6]}"
         self.log_path = tmp / "up.log"
         self.out = tmp / "runs"
@@ -79,8 +95,13 @@ class Launched:
         wait_for(
             lambda: port_open(port) or self.proc.poll() is not None, timeout=30, what="the router"
         )
-        self.bus = Bus(BusConfig(connect=(self.endpoint,), root=self.root), sender="test")
+        self.bus = Bus(self.bus_config(), sender="test")
         return self.bus
+
+    def bus_config(self, user: str = OPERATOR) -> BusConfig:
+        """A session's config on this deployment; secure ones authenticate as ``user``."""
+        secrets = self.secrets.root if self.secrets else None
+        return BusConfig(connect=(self.endpoint,), root=self.root, secrets=secrets, user=user)
 
     def keep(self, key: str, kind: type[m.Message]) -> None:
         """Keep the latest message on ``key`` (read it with :meth:`latest`)."""
@@ -103,13 +124,18 @@ class Launched:
     def zenoh(self, *args: str, timeout: float = 30.0) -> subprocess.CompletedProcess:
         """The real ``zenoh`` CLI on the deployment's router; fails the test if it fails."""
         result = subprocess.run(
-            [ZENOH_CLI, "--mode", "client", "--connect", self.endpoint, *args],
+            [*self.cli(), *args],
             capture_output=True,
             text=True,
             timeout=timeout,
         )
         assert result.returncode == 0, result.stderr
         return result
+
+    def cli(self) -> list[str]:
+        """The ``zenoh`` command line as the README gives it (with the operator's config)."""
+        config = ["--config", str(self.cli_config)] if self.cli_config else []
+        return [ZENOH_CLI, *config, "--mode", "client", "--connect", self.endpoint]
 
     # -- the process -------------------------------------------------------------------------
 

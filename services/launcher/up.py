@@ -1,7 +1,7 @@
 """``tandem up``: the whole deployment as separate OS processes on one machine.
 
     tandem up [--scenario FILE] [--lockstep|--realtime] [--rerun spawn|serve|save|none]
-              [--goal X,Y,YAW] [--exit-on-goal] [--timeout S]
+              [--goal X,Y,YAW] [--exit-on-goal] [--timeout S] [--secure | --secrets DIR]
 
 Starts the router, the recorder, the planner, the MPC, both agents and the simulator, each
 its own process reaching the others only through the router; waits until each one's
@@ -15,6 +15,11 @@ service SIGTERM, and each stops as on Ctrl-C.
 If a service dies, the launcher says which one with its last log lines, lets the others
 run their safe stop for a moment, stops them (the recorder finishes its file) and exits 1.
 At the end it prints the run's summary from the MCAP (:mod:`services.recorder.analysis`).
+
+With ``--secure`` every link is mutual TLS, every service authenticates with its own password
+and the router applies the access control generated from ``common/keys.py`` (a fresh CA and
+passwords in a temporary folder, removed at the end); ``--secrets DIR`` uses a folder made by
+``tandem certs``. The launcher prints the zenoh CLI's config for the operator.
 
 Exit status: 0 goal reached (or stopped by the user), 1 a service died or failed to start,
 2 the timeout passed before the goal was reached.
@@ -37,6 +42,9 @@ from common import messages as m
 from common.bus import Bus, BusConfig
 from common.geometry import wrap_angle
 from common.net import port_open
+from common.security import local
+from common.security.certs import Secrets
+from common.security.zenoh_config import write_cli_config
 from services.launcher.children import Child, ChildDied, Console
 from services.recorder.analysis import analyse
 
@@ -48,13 +56,18 @@ class Deployment:
         self.args = args
         self.scenario = cfg.load_scenario(scenario_path)
         self.console = Console()
-        self.endpoint = args.endpoint or f"tcp/127.0.0.1:{args.port}"
+        self.secrets: Secrets | None = None
+        if args.secrets or args.secure:
+            self.secrets = Secrets(args.secrets) if args.secrets else local.fresh_secrets()
+        scheme = "tls" if self.secrets else "tcp"
+        self.endpoint = args.endpoint or f"{scheme}/127.0.0.1:{args.port}"
         self.root = args.root or os.environ.get("TANDEM_ROOT", "tandem")
         self.env = {
-            **os.environ,
+            **{k: v for k, v in os.environ.items() if k != "TANDEM_SECRETS"},
             "TANDEM_ZENOH_CONNECT": self.endpoint,
             "TANDEM_ROOT": self.root,
             "PYTHONUNBUFFERED": "1",
+            **({"TANDEM_SECRETS": str(self.secrets.root)} if self.secrets else {}),
         }
         self.goal = self._goal()
         py = [sys.executable, "-m"]
@@ -151,7 +164,12 @@ class Deployment:
         self.start(self.children[0])
         self._wait_port(15.0)
         say(f"router up at {self.endpoint}, key root {self.root!r}")
-        with Bus(BusConfig(connect=(self.endpoint,), root=self.root), sender="launcher") as bus:
+        secrets = self.secrets.root if self.secrets else None
+        if self.secrets is not None:
+            cli = write_cli_config(self.secrets, self.endpoint)
+            say(f"secure: mutual TLS, passwords, access control; CLI: zenoh --config {cli}")
+        config = BusConfig(connect=(self.endpoint,), root=self.root, secrets=secrets)
+        with Bus(config, sender="launcher") as bus:
             self._watch(bus)
             for child in self.children[1:]:
                 self.start(child)
@@ -266,6 +284,11 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
         "--progress-every", type=float, default=2.0, help="wall s between progress lines"
     )
     parser.add_argument("--quiet", action="store_true", help="only warnings and errors of services")
+    security = parser.add_mutually_exclusive_group()
+    security.add_argument(
+        "--secure", action="store_true", help="mutual TLS + passwords + access control"
+    )
+    security.add_argument("--secrets", type=Path, help="--secure with a `tandem certs` folder")
     return parser
 
 
@@ -292,6 +315,8 @@ def run(args: argparse.Namespace) -> int:
         say(f"start-up failed: {exc}")
     finally:
         deployment.stop_all()
+        if deployment.secrets is not None and not args.secrets:
+            local.discard(deployment.secrets)
     say(
         "exit status: "
         + ", ".join(

@@ -1,0 +1,227 @@
+"""``tandem certs DIR``: a certificate authority, a certificate per host and a password per
+bus user, written where the services and the router find them (:class:`Secrets`).
+
+    DIR/ca.pem  DIR/ca.key                 the CA (its key only to issue more later)
+    DIR/hosts/<host>.pem  <host>.key       a host's certificate (server and client), its key
+    DIR/users/<user>.password              a bus user's password (one per service, ...)
+    DIR/router/passwords                   the router's user:password dictionary
+
+Keys are ECDSA P-256, made with ``cryptography``; the folder is 0700 and every secret 0600.
+Nothing here is ever committed: ``tandem up --secure`` makes a fresh set per run in a
+temporary folder, a multi-host deployment makes one with this command and copies each host
+its part.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import ipaddress
+import os
+import secrets
+from collections.abc import Iterable
+from dataclasses import dataclass
+from pathlib import Path
+
+from cryptography import x509
+from cryptography.hazmat.primitives import hashes, serialization
+from cryptography.hazmat.primitives.asymmetric import ec
+from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
+
+from common.keys import Keys, grants
+
+LOCALHOST = ("localhost", "127.0.0.1", "::1")
+"""The names the single-host certificate answers to."""
+CA_DAYS = 3650
+HOST_DAYS = 825
+
+
+@dataclass(frozen=True)
+class Secrets:
+    """Where each piece of a secrets folder is."""
+
+    root: Path
+
+    @property
+    def ca(self) -> Path:
+        return self.root / "ca.pem"
+
+    @property
+    def ca_key(self) -> Path:
+        return self.root / "ca.key"
+
+    def host_cert(self, host: str) -> Path:
+        return self.root / "hosts" / f"{host}.pem"
+
+    def host_key(self, host: str) -> Path:
+        return self.root / "hosts" / f"{host}.key"
+
+    def password_file(self, user: str) -> Path:
+        return self.root / "users" / f"{user}.password"
+
+    def password(self, user: str) -> str:
+        """The user's password; FileNotFoundError naming the file if it has none."""
+        return self.password_file(user).read_text().strip()
+
+    @property
+    def dictionary(self) -> Path:
+        return self.root / "router" / "passwords"
+
+
+def _name(common_name: str) -> x509.Name:
+    return x509.Name([x509.NameAttribute(NameOID.COMMON_NAME, common_name)])
+
+
+def _san(names: Iterable[str]) -> x509.SubjectAlternativeName:
+    entries: list[x509.GeneralName] = []
+    for name in names:
+        try:
+            entries.append(x509.IPAddress(ipaddress.ip_address(name)))
+        except ValueError:
+            entries.append(x509.DNSName(name))
+    return x509.SubjectAlternativeName(entries)
+
+
+def make_ca(common_name: str = "tandem CA") -> tuple[ec.EllipticCurvePrivateKey, x509.Certificate]:
+    """A self-signed CA that may sign host certificates only (path length 0)."""
+    key = ec.generate_private_key(ec.SECP256R1())
+    now = dt.datetime.now(dt.UTC)
+    cert = (
+        x509.CertificateBuilder()
+        .subject_name(_name(common_name))
+        .issuer_name(_name(common_name))
+        .public_key(key.public_key())
+        .serial_number(x509.random_serial_number())
+        .not_valid_before(now - dt.timedelta(minutes=5))
+        .not_valid_after(now + dt.timedelta(days=CA_DAYS))
+        .add_extension(x509.BasicConstraints(ca=True, path_length=0), critical=True)
+        .add_extension(
+            x509.KeyUsage(
+                digital_signature=True,
+                content_commitment=False,
+                key_encipherment=False,
+                data_encipherment=False,
+                key_agreement=False,
+                key_cert_sign=True,
+                crl_sign=True,
+                encipher_only=False,
+                decipher_only=False,
+            ),
+            critical=True,
+        )
+        .add_extension(x509.SubjectKeyIdentifier.from_public_key(key.public_key()), False)
+        .sign(key, hashes.SHA256())
+    )
+    return key, cert
+
+
+def issue_host(
+    ca_key: ec.EllipticCurvePrivateKey, ca: x509.Certificate, host: str, names: Iterable[str]
+) -> tuple[ec.EllipticCurvePrivateKey, x509.Certificate]:
+    """A certificate for ``host`` (its common name, which the router's access control may
+    match) valid for TLS server and client, answering to ``names`` (DNS names or IPs)."""
+    key = ec.generate_private_key(ec.SECP256R1())
+    now = dt.datetime.now(dt.UTC)
+    cert = (
+        x509.CertificateBuilder()
+        .subject_name(_name(host))
+        .issuer_name(ca.subject)
+        .public_key(key.public_key())
+        .serial_number(x509.random_serial_number())
+        .not_valid_before(now - dt.timedelta(minutes=5))
+        .not_valid_after(now + dt.timedelta(days=HOST_DAYS))
+        .add_extension(x509.BasicConstraints(ca=False, path_length=None), critical=True)
+        .add_extension(_san(names), critical=False)
+        .add_extension(
+            x509.ExtendedKeyUsage(
+                [ExtendedKeyUsageOID.SERVER_AUTH, ExtendedKeyUsageOID.CLIENT_AUTH]
+            ),
+            critical=False,
+        )
+        .add_extension(
+            x509.AuthorityKeyIdentifier.from_issuer_public_key(ca_key.public_key()), False
+        )
+        .sign(ca_key, hashes.SHA256())
+    )
+    return key, cert
+
+
+def _write(path: Path, data: bytes, *, secret: bool) -> None:
+    path.parent.mkdir(mode=0o700, parents=True, exist_ok=True)
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600 if secret else 0o644)
+    with os.fdopen(fd, "wb") as f:
+        f.write(data)
+
+
+def _pem_key(key: ec.EllipticCurvePrivateKey) -> bytes:
+    return key.private_bytes(
+        serialization.Encoding.PEM,
+        serialization.PrivateFormat.PKCS8,
+        serialization.NoEncryption(),
+    )
+
+
+def _pem_cert(cert: x509.Certificate) -> bytes:
+    return cert.public_bytes(serialization.Encoding.PEM)
+
+
+def generate(
+    folder: Path,
+    hosts: dict[str, tuple[str, ...]] | None = None,
+    users: Iterable[str] | None = None,
+) -> Secrets:
+    """A fresh CA, a certificate per host (name → the names it answers to; default
+    ``localhost``) and a password per user (default: every user of :func:`common.keys.grants`)
+    in ``folder``, which must not hold a CA yet."""
+    out = Secrets(Path(folder))
+    if out.ca.exists():
+        raise FileExistsError(f"{out.ca} exists: refusing to replace a CA (use a new folder)")
+    out.root.mkdir(mode=0o700, parents=True, exist_ok=True)
+    os.chmod(out.root, 0o700)
+    ca_key, ca = make_ca()
+    _write(out.ca, _pem_cert(ca), secret=False)
+    _write(out.ca_key, _pem_key(ca_key), secret=True)
+    for host, names in (hosts or {"localhost": LOCALHOST}).items():
+        key, cert = issue_host(ca_key, ca, host, names or (host,))
+        _write(out.host_cert(host), _pem_cert(cert), secret=False)
+        _write(out.host_key(host), _pem_key(key), secret=True)
+    lines = []
+    for user in users if users is not None else grants(Keys()):
+        password = secrets.token_urlsafe(24)
+        _write(out.password_file(user), (password + "\n").encode(), secret=True)
+        lines.append(f"{user}:{password}\n")
+    _write(out.dictionary, "".join(lines).encode(), secret=True)
+    return out
+
+
+def _host(text: str) -> tuple[str, tuple[str, ...]]:
+    """``NAME`` or ``NAME=ALT,ALT`` (the DNS names and IPs the host answers to)."""
+    name, _, alts = text.partition("=")
+    return name, tuple(a for a in alts.split(",") if a) or (name,)
+
+
+def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.ArgumentParser:
+    parser = parser or argparse.ArgumentParser(prog="tandem certs", description=__doc__)
+    parser.add_argument("folder", type=Path, help="where to write (must hold no CA yet)")
+    parser.add_argument(
+        "--host",
+        action="append",
+        type=_host,
+        metavar="NAME[=ALT,...]",
+        help="a host's certificate, answering to ALTs (DNS names, IPs); repeatable; "
+        "default localhost=localhost,127.0.0.1,::1",
+    )
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    out = generate(args.folder, dict(args.host) if args.host else None)
+    hosts = sorted(p.stem for p in (out.root / "hosts").glob("*.pem"))
+    users = sorted(p.name.removesuffix(".password") for p in (out.root / "users").iterdir())
+    print(f"CA {out.ca}; hosts: {', '.join(hosts)}; users: {', '.join(users)}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
