@@ -1,18 +1,22 @@
 # The whole tandem deployment, one container per process, all from the one image tandem:latest.
 #
 #   docker/build.sh          # once: base image (no registry needed) + tandem:latest
+#   tandem certs secrets --host router=router,localhost,127.0.0.1   # once: CA, cert, passwords
 #   docker-compose up        # Compose v1 (this machine); with Compose v2: docker compose up
 #
-# The router listens on tcp/0.0.0.0:7447 inside its container and is published on the host's
-# 127.0.0.1:7447 only; every service connects to tcp/router:7447. The simulator runs the
-# scenario in lockstep and waits for a goal, e.g. from the host:
-#   zenoh --mode client --connect tcp/127.0.0.1:7447 put -k tandem/cmd/goal \
+# Secure: the router listens on tls/0.0.0.0:7447 inside its container (published on the
+# host's 127.0.0.1:7447 only), asks every client for a certificate of the CA in ./secrets
+# (TANDEM_SECRETS_DIR, mounted read-only) and its password, and applies the access control
+# generated from common/keys.py; every service connects to tls/router:7447 as itself. The
+# simulator runs the scenario in lockstep and waits for a goal, e.g. from the host:
+#   zenoh --config secrets/operator.json5 put -k tandem/cmd/goal \
 #         -v '{"x": 2.1, "y": 2.1, "yaw": 1.5708}'
 # The recorder writes the MCAP into ./runs (TANDEM_RUNS_DIR) and serves the Rerun web viewer
 # on http://127.0.0.1:9090 (gRPC 9876). `docker-compose down` stops everything with SIGTERM;
 # the recorder finishes its file. See docs/docker.md.
 #
-# Environment (all optional): TANDEM_SCENARIO (path inside the image, default
+# Environment (all optional): TANDEM_SECRETS_DIR (the `tandem certs` folder, default
+# ./secrets, never committed), TANDEM_SCENARIO (path inside the image, default
 # scenarios/default.toml), TANDEM_ROOT (key root), TANDEM_RUNS_DIR, TANDEM_WEB_PORT,
 # TANDEM_GRPC_PORT (host ports of the viewer), TANDEM_RECORDER_USER (uid:gid owning the MCAP).
 version: "2.4"
@@ -21,8 +25,12 @@ x-tandem: &tandem
   image: tandem:latest
   build: .
   environment:
-    TANDEM_ZENOH_CONNECT: tcp/router:7447
+    TANDEM_ZENOH_CONNECT: tls/router:7447
     TANDEM_ROOT: ${TANDEM_ROOT:-tandem}
+    TANDEM_SECRETS: /run/tandem-secrets
+    TANDEM_HOST: router
+  volumes:
+    - ${TANDEM_SECRETS_DIR:-./secrets}:/run/tandem-secrets:ro
   stop_signal: SIGTERM
   stop_grace_period: 20s
 
@@ -35,7 +43,7 @@ x-after-router: &after-router
 services:
   router:
     <<: *tandem
-    command: ["python", "-m", "common.router", "--listen", "tcp/0.0.0.0:7447"]
+    command: ["python", "-m", "common.router", "--listen", "tls/0.0.0.0:7447"]
     ports:
       - "127.0.0.1:7447:7447"
     healthcheck:
@@ -63,6 +71,7 @@ services:
       - "9090"
     user: ${TANDEM_RECORDER_USER:-0:0}
     volumes:
+      - ${TANDEM_SECRETS_DIR:-./secrets}:/run/tandem-secrets:ro
       - ${TANDEM_RUNS_DIR:-./runs}:/app/runs
     ports:
       - "127.0.0.1:${TANDEM_WEB_PORT:-9090}:9090"

@@ -34,8 +34,10 @@ from benchmarks.machine import machine_summary
 from common import config as cfg
 from common import messages as m
 from common.bus import Bus, BusConfig
+from common.keys import OPERATOR
 from common.loop import Composition
 from common.net import free_port
+from common.security.layout import Secrets
 
 
 def in_process(scenario: cfg.Scenario, ticks: int) -> float:
@@ -101,11 +103,14 @@ def _cpu_seconds(root_pid: int) -> dict[tuple[str, str], float]:
     return out
 
 
-def deployment(ticks: int) -> tuple[float, float, dict[tuple[str, str], float]]:
+def deployment(
+    ticks: int, secrets: Secrets | None = None
+) -> tuple[float, float, dict[tuple[str, str], float]]:
     """Simulated s per wall s of ``tandem up``, its start-up time (s) and the CPU time per
-    tick of each of its processes (s), between the first tick and tick N."""
+    tick of each of its processes (s), between the first tick and tick N; secure (``tandem up
+    --secrets``, read as the operator) with ``secrets``."""
     port = free_port()
-    endpoint = f"tcp/127.0.0.1:{port}"
+    endpoint = f"{'tls' if secrets else 'tcp'}/127.0.0.1:{port}"
     root = f"bench{uuid.uuid4().hex[:6]}"
     out = tempfile.mkdtemp(prefix="bench-deploy-")
     t_launch = time.perf_counter()
@@ -121,6 +126,7 @@ def deployment(ticks: int) -> tuple[float, float, dict[tuple[str, str], float]]:
             "--out",
             out,
             "--quiet",
+            *(["--secrets", str(secrets.root)] if secrets else []),
         ],
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
@@ -143,7 +149,13 @@ def deployment(ticks: int) -> tuple[float, float, dict[tuple[str, str], float]]:
         bus = None
         while bus is None and time.monotonic() < deadline:
             try:
-                bus = Bus(BusConfig(connect=(endpoint,), root=root), sender="bench")
+                config = BusConfig(
+                    connect=(endpoint,),
+                    root=root,
+                    secrets=secrets.root if secrets else None,
+                    user=OPERATOR,
+                )
+                bus = Bus(config, sender="bench")
             except Exception:
                 time.sleep(0.3)
         assert bus is not None, "router did not come up"

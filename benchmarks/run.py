@@ -1,6 +1,6 @@
 """``tandem bench NAME [options]``: run one benchmark (each prints its figures and a peer ratio).
 
-Names: bus, recorder, mpc, planner, sim, agent, deployment, realtime, campaign, fuzz.
+Names: bus, recorder, mpc, planner, sim, agent, deployment, realtime, campaign, fuzz, security.
 """
 
 from __future__ import annotations
@@ -19,6 +19,7 @@ BENCHMARKS = {
     "realtime": "benchmarks.bench_realtime",
     "campaign": "benchmarks.bench_campaign",
     "fuzz": "benchmarks.bench_fuzz",
+    "security": "benchmarks.bench_security",
 }
 
 

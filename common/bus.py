@@ -36,7 +36,7 @@ import zenoh
 
 from common import messages as m
 from common.keys import Keys, root_from_env
-from common.security.certs import Secrets
+from common.security.layout import Secrets
 from common.security.zenoh_config import check_plain, secure_client
 
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"

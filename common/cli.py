@@ -12,7 +12,7 @@ import sys
 
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "router": ("common.router", "run a Zenoh router (zenoh-python, router mode)"),
-    "certs": ("common.security.certs", "make a CA, host certificates and bus passwords"),
+    "certs": ("common.security.command", "make a CA, host certificates and bus passwords"),
     "record": ("services.recorder.service", "record tandem/** to MCAP and stream to Rerun"),
     "replay": ("services.recorder.replay", "replay an MCAP run to Rerun or back onto the bus"),
     "up": ("services.launcher.up", "start the whole deployment (router + all services)"),

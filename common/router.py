@@ -25,7 +25,7 @@ import zenoh
 from common.keys import Keys, root_from_env
 from common.logs import get_logger
 from common.security import denials
-from common.security.certs import Secrets
+from common.security.layout import Secrets
 from common.security.zenoh_config import check_plain, secure_router
 from common.stopping import StopSignals
 

@@ -29,7 +29,7 @@ from common.bus import Bus, BusConfig
 from common.keys import OPERATOR
 from common.net import free_port, port_open
 from common.pair import arm_reach
-from common.security.certs import Secrets
+from common.security.layout import Secrets
 from common.security.zenoh_config import write_cli_config
 from services.recorder.analysis import RunReport
 from services.recorder.reading import iter_run

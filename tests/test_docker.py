@@ -3,7 +3,8 @@
 Builds the registry-free base and ``tandem:latest`` with ``docker/build.sh``, starts
 docker-compose.yml under its own project name with a temporary runs directory, waits for
 every container and every service's liveliness token (seen from the host through the router
-published on 127.0.0.1:7447, with the real ``zenoh`` CLI), sends the scenario's goal with the
+published on 127.0.0.1:7447, with the real ``zenoh`` CLI as the operator: compose is secure,
+with secrets the test makes), sends the scenario's goal with the
 CLI, waits for the table to reach it (``tandem/sim/truth`` read from the host), stops the
 deployment with SIGTERM and reads the recorder's MCAP back.
 
@@ -18,6 +19,7 @@ import os
 import shutil
 import socket
 import subprocess
+import tempfile
 import threading
 import time
 import uuid
@@ -29,12 +31,16 @@ from common import config as cfg
 from common import messages as m
 from common.bus import Bus, BusConfig
 from common.geometry import wrap_angle
+from common.keys import OPERATOR
+from common.security import command
 from services.recorder.reading import read_run
 from tests.conftest import ROOT, ZENOH_CLI, free_port
 
 pytestmark = [pytest.mark.docker, pytest.mark.timeout(4 * 3600)]
 
-ENDPOINT = "tcp/127.0.0.1:7447"
+ENDPOINT = "tls/127.0.0.1:7447"
+SECRETS = Path(tempfile.mkdtemp(prefix="tandem-docker-")) / "secrets"
+"""Compose's secrets (``tandem certs … --host router=…``), made by the test, never kept."""
 SERVICES = ("recorder", "planner", "central_mpc", "robot_agent.1", "robot_agent.2", "simulator")
 CONTAINERS = (
     "router",
@@ -95,7 +101,7 @@ def compose() -> list[str]:
 
 def _zenoh(*args: str, timeout: float = 30.0) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
-        [ZENOH_CLI, "--mode", "client", "--connect", ENDPOINT, *args],
+        [ZENOH_CLI, "--config", str(SECRETS / "operator.json5"), "--mode", "client", *args],
         capture_output=True,
         text=True,
         timeout=timeout,
@@ -132,6 +138,8 @@ def test_compose_up_reaches_goal_and_records(compose: list[str], tmp_path: Path)
 
     runs = tmp_path / "runs"
     runs.mkdir()
+    certs = ["--host", "router=router,localhost,127.0.0.1", "--endpoint", ENDPOINT]
+    assert command.main([str(SECRETS), *certs]) == 0
     project = f"tandemtest{uuid.uuid4().hex[:8]}"
     env = {
         **os.environ,
@@ -139,6 +147,7 @@ def test_compose_up_reaches_goal_and_records(compose: list[str], tmp_path: Path)
         "TANDEM_WEB_PORT": str(free_port()),
         "TANDEM_GRPC_PORT": str(free_port()),
         "TANDEM_RECORDER_USER": f"{os.getuid()}:{os.getgid()}",
+        "TANDEM_SECRETS_DIR": str(SECRETS),
     }
     dc = [*compose, "-p", project, "-f", str(ROOT / "docker-compose.yml")]
 
@@ -206,7 +215,8 @@ def test_compose_up_reaches_goal_and_records(compose: list[str], tmp_path: Path)
             alive = _alive_now()
         _log(f"all services alive ({time.monotonic() - t0:.0f} s since start)")
 
-        with Bus(BusConfig(connect=(ENDPOINT,)), sender="test_docker") as bus:
+        config = BusConfig(connect=(ENDPOINT,), secrets=SECRETS, host="router", user=OPERATOR)
+        with Bus(config, sender="test_docker") as bus:
             bus.subscribe(bus.keys.truth, m.Truth, on_truth, lambda *a: None)
             bus.subscribe_raw(bus.keys.planner_footsteps, lambda _s: plans.append(time.monotonic()))
             time.sleep(1.0)

@@ -20,12 +20,16 @@ from pathlib import Path
 import pytest
 import zenoh
 
+from common import config as cfg
 from common import messages as m
 from common.bus import Bus, BusConfig
-from common.keys import Keys
-from common.security.certs import Secrets, generate
+from common.keys import OPERATOR, Keys, grants
+from common.security.acl import access_control
+from common.security.certs import generate
+from common.security.layout import Secrets
+from services.recorder.analysis import analyse
 from tests.conftest import ZENOH_CLI, wait_for
-from tests.deployment import Launched
+from tests.deployment import Launched, assert_transport_ok, read_messages
 
 SERVICES = ("recorder", "planner", "central_mpc", "robot_agent.1", "robot_agent.2", "simulator")
 
@@ -234,3 +238,64 @@ def test_secrets_are_private(tmp_path: Path) -> None:
     for path in (secrets.ca_key, secrets.host_key("localhost"), secrets.dictionary):
         assert path.stat().st_mode & 0o077 == 0, path
     assert secrets.root.stat().st_mode & 0o077 == 0
+
+
+@pytest.mark.slow
+def test_the_default_scenario_under_security_reaches_its_goal_with_the_same_truth(
+    tmp_path: Path,
+) -> None:
+    """``tandem up --secure``-like (TLS + passwords + access control on loopback) against the
+    plain run: both reach the goal, and lockstep makes every tick's truth the same."""
+    scenario = cfg.load_scenario()
+    truths: dict[str, dict[int, m.Truth]] = {}
+    for name, secrets in (("plain", None), ("secure", generate(tmp_path / "secrets"))):
+        (tmp_path / name).mkdir()
+        run = Launched(tmp_path / name, ["--exit-on-goal", "--timeout", "900"], secrets=secrets)
+        status = run.wait(960)
+        assert status == 0, run.log()[-4000:]
+        report = analyse(run.mcap())
+        assert_transport_ok(report, scenario)
+        if secrets is not None:
+            assert "secure: mutual TLS, passwords, access control" in run.log()
+            assert "msg=refused" not in run.log(), run.log()[-4000:]
+        recorded = read_messages(run.mcap(), run.key("sim/truth"), m.Truth)
+        truths[name] = {t.header.tick: t for t in recorded}
+    common = sorted(truths["plain"].keys() & truths["secure"].keys())
+    shorter = min(len(truths["plain"]), len(truths["secure"]))
+    assert len(common) >= shorter - 120, (len(common), shorter)  # the ends differ by the exit
+    differing = [k for k in common if truths["plain"][k] != truths["secure"][k]]
+    assert not differing, f"{len(differing)} ticks differ, first {differing[:5]}"
+
+
+def test_the_docs_ownership_table_is_the_grants() -> None:
+    """docs/architecture.md, "Security": each user's row lists exactly the keys it puts."""
+    text = (Path(__file__).resolve().parent.parent / "docs" / "architecture.md").read_text()
+    section = text.split("## Security", 1)[1].split("\n## ", 1)[0]
+    rows = dict(re.findall(r"^\| `([a-z_.0-9]+)` \| (.+) \|$", section, re.M))
+    for user, grant in grants(Keys("R")).items():
+        assert user in rows, user
+        assert set(re.findall(r"`([^`]+)`", rows[user])) == {k[2:] for k in grant.puts}, user
+
+
+def test_the_access_control_denies_by_default_and_allows_each_put_to_its_owner() -> None:
+    keys = Keys("R")
+    acl = access_control(keys)
+    assert acl["enabled"] and acl["default_permission"] == "deny"
+    for user, grant in grants(keys).items():
+        allowed = {
+            k
+            for r in acl["rules"]
+            if r["id"].startswith(f"{user}:") and "put" in r["messages"] and "ingress" in r["flows"]
+            for k in r["key_exprs"]
+        }
+        assert allowed == set(grant.puts), user
+    owners = {
+        key: [u for u, g in grants(keys).items() if key in g.puts and u != OPERATOR]
+        for key in (keys.com_cmd(1), keys.arm_cmd(2), keys.clock, keys.mpc_plan)
+    }
+    assert owners == {
+        keys.com_cmd(1): ["central_mpc"],
+        keys.arm_cmd(2): ["robot_agent.2"],
+        keys.clock: ["simulator"],
+        keys.mpc_plan: ["central_mpc"],
+    }

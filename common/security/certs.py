@@ -1,5 +1,5 @@
-"""``tandem certs DIR``: a certificate authority, a certificate per host and a password per
-bus user, written where the services and the router find them (:class:`Secrets`).
+"""A certificate authority, a certificate per host and a password per bus user, written where
+the services and the router find them (:class:`Secrets`; ``tandem certs DIR``).
 
     DIR/ca.pem  DIR/ca.key                 the CA (its key only to issue more later)
     DIR/hosts/<host>.pem  <host>.key       a host's certificate (server and client), its key
@@ -14,13 +14,11 @@ its part.
 
 from __future__ import annotations
 
-import argparse
 import datetime as dt
 import ipaddress
 import os
 import secrets
 from collections.abc import Iterable
-from dataclasses import dataclass
 from pathlib import Path
 
 from cryptography import x509
@@ -29,43 +27,12 @@ from cryptography.hazmat.primitives.asymmetric import ec
 from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
 
 from common.keys import Keys, grants
+from common.security.layout import Secrets
 
 LOCALHOST = ("localhost", "127.0.0.1", "::1")
 """The names the single-host certificate answers to."""
 CA_DAYS = 3650
 HOST_DAYS = 825
-
-
-@dataclass(frozen=True)
-class Secrets:
-    """Where each piece of a secrets folder is."""
-
-    root: Path
-
-    @property
-    def ca(self) -> Path:
-        return self.root / "ca.pem"
-
-    @property
-    def ca_key(self) -> Path:
-        return self.root / "ca.key"
-
-    def host_cert(self, host: str) -> Path:
-        return self.root / "hosts" / f"{host}.pem"
-
-    def host_key(self, host: str) -> Path:
-        return self.root / "hosts" / f"{host}.key"
-
-    def password_file(self, user: str) -> Path:
-        return self.root / "users" / f"{user}.password"
-
-    def password(self, user: str) -> str:
-        """The user's password; FileNotFoundError naming the file if it has none."""
-        return self.password_file(user).read_text().strip()
-
-    @property
-    def dictionary(self) -> Path:
-        return self.root / "router" / "passwords"
 
 
 def _name(common_name: str) -> x509.Name:
@@ -173,7 +140,7 @@ def generate(
     """A fresh CA, a certificate per host (name → the names it answers to; default
     ``localhost``) and a password per user (default: every user of :func:`common.keys.grants`)
     in ``folder``, which must not hold a CA yet."""
-    out = Secrets(Path(folder))
+    out = Secrets(Path(folder).resolve())
     if out.ca.exists():
         raise FileExistsError(f"{out.ca} exists: refusing to replace a CA (use a new folder)")
     out.root.mkdir(mode=0o700, parents=True, exist_ok=True)
@@ -192,36 +159,3 @@ def generate(
         lines.append(f"{user}:{password}\n")
     _write(out.dictionary, "".join(lines).encode(), secret=True)
     return out
-
-
-def _host(text: str) -> tuple[str, tuple[str, ...]]:
-    """``NAME`` or ``NAME=ALT,ALT`` (the DNS names and IPs the host answers to)."""
-    name, _, alts = text.partition("=")
-    return name, tuple(a for a in alts.split(",") if a) or (name,)
-
-
-def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.ArgumentParser:
-    parser = parser or argparse.ArgumentParser(prog="tandem certs", description=__doc__)
-    parser.add_argument("folder", type=Path, help="where to write (must hold no CA yet)")
-    parser.add_argument(
-        "--host",
-        action="append",
-        type=_host,
-        metavar="NAME[=ALT,...]",
-        help="a host's certificate, answering to ALTs (DNS names, IPs); repeatable; "
-        "default localhost=localhost,127.0.0.1,::1",
-    )
-    return parser
-
-
-def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    out = generate(args.folder, dict(args.host) if args.host else None)
-    hosts = sorted(p.stem for p in (out.root / "hosts").glob("*.pem"))
-    users = sorted(p.name.removesuffix(".password") for p in (out.root / "users").iterdir())
-    print(f"CA {out.ca}; hosts: {', '.join(hosts)}; users: {', '.join(users)}")
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

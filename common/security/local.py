@@ -7,7 +7,8 @@ import shutil
 import tempfile
 from pathlib import Path
 
-from common.security.certs import Secrets, generate
+from common.security.certs import generate
+from common.security.layout import Secrets
 
 
 def fresh_secrets() -> Secrets:

@@ -19,7 +19,7 @@ import zenoh
 
 from common.keys import OPERATOR, Keys
 from common.security.acl import access_control
-from common.security.certs import Secrets
+from common.security.layout import Secrets
 
 INSECURE_ENV = "TANDEM_INSECURE"
 """Set to 1 to allow plain links off the host (a trusted, isolated network only)."""

@@ -43,7 +43,7 @@ from common.bus import Bus, BusConfig
 from common.geometry import wrap_angle
 from common.net import port_open
 from common.security import local
-from common.security.certs import Secrets
+from common.security.layout import Secrets
 from common.security.zenoh_config import write_cli_config
 from services.launcher.children import Child, ChildDied, Console
 from services.recorder.analysis import analyse

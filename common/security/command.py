@@ -1,0 +1,55 @@
+"""``tandem certs DIR [--host NAME[=ALT,...]]...``: make a secrets folder
+(:func:`common.security.certs.generate`) and the zenoh CLI's config for the operator in it,
+``DIR/operator.json5`` (``zenoh --config DIR/operator.json5 put -k …``).
+
+For docker compose: ``tandem certs secrets --host router=router,localhost,127.0.0.1``.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from common.security.certs import generate
+from common.security.zenoh_config import write_cli_config
+
+
+def _host(text: str) -> tuple[str, tuple[str, ...]]:
+    """``NAME`` or ``NAME=ALT,ALT`` (the DNS names and IPs the host answers to)."""
+    name, _, alts = text.partition("=")
+    return name, tuple(a for a in alts.split(",") if a) or (name,)
+
+
+def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.ArgumentParser:
+    parser = parser or argparse.ArgumentParser(prog="tandem certs", description=__doc__)
+    parser.add_argument("folder", type=Path, help="where to write (must hold no CA yet)")
+    parser.add_argument(
+        "--host",
+        action="append",
+        type=_host,
+        metavar="NAME[=ALT,...]",
+        help="a host's certificate, answering to ALTs (DNS names, IPs); repeatable; "
+        "default localhost=localhost,127.0.0.1,::1",
+    )
+    parser.add_argument(
+        "--endpoint",
+        default="tls/127.0.0.1:7447",
+        help="the router's endpoint in the operator's CLI config (default tls/127.0.0.1:7447)",
+    )
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    hosts = dict(args.host) if args.host else None
+    out = generate(args.folder, hosts)
+    cli = write_cli_config(out, args.endpoint, next(iter(hosts)) if hosts else "localhost")
+    names = sorted(p.stem for p in (out.root / "hosts").glob("*.pem"))
+    users = sorted(p.name.removesuffix(".password") for p in (out.root / "users").iterdir())
+    print(f"CA {out.ca}; hosts: {', '.join(names)}; users: {', '.join(users)}")
+    print(f"zenoh CLI as the operator: zenoh --config {cli} ...")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
