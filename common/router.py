@@ -67,6 +67,11 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
         help="folder made by `tandem certs`: TLS, passwords, access control (TANDEM_SECRETS)",
     )
     parser.add_argument(
+        "--no-refusal-log",
+        action="store_true",
+        help="secure: do not read zenoh's log for refusals (common.security.denials)",
+    )
+    parser.add_argument(
         "--host",
         default=os.environ.get("TANDEM_HOST", "localhost"),
         help="whose certificate to listen with (TANDEM_HOST, default localhost)",
@@ -85,7 +90,7 @@ def run(args: argparse.Namespace) -> int:
     StopSignals(stop, log).install()
     secrets = Secrets(args.secrets) if args.secrets else None
     conf = router_config(listen, args.config, secrets, args.host)
-    if secrets is not None:
+    if secrets is not None and not args.no_refusal_log:
         denials.capture(log)
     session = zenoh.open(conf)
     log.info(

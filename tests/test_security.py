@@ -142,10 +142,13 @@ def test_an_outsider_without_credentials_cannot_connect(secure: Secure) -> None:
     assert result.returncode != 0
     assert not secure.arrived(secure.key("robot/1/com_cmd"), b"1000000000000")
     wait_for(
-        lambda: len(re.findall(r"msg=refused act=connect", secure.log())) >= 2,
+        lambda: len(re.findall(r"msg=refused act=connect", secure.log())) >= len(attempts),
         timeout=10,
         what="the router's log of the refused connections",
     )
+    log = secure.log()
+    for reason in ("tls: peer sent no certificates", "credentials: Invalid password"):
+        assert f'reason="{reason}"' in log, reason
 
 
 FORBIDDEN_FOR_THE_OPERATOR = (
@@ -299,3 +302,31 @@ def test_the_access_control_denies_by_default_and_allows_each_put_to_its_owner()
         keys.clock: ["simulator"],
         keys.mpc_plan: ["central_mpc"],
     }
+
+
+def test_the_refusal_log_skips_cache_evaluations_and_logs_attempts() -> None:
+    """:class:`common.security.denials.DenialLog` on zenoh's own line formats."""
+    import io
+
+    from common.logs import Logger
+    from common.security.denials import CACHE_BLOCK, DenialLog
+
+    out = io.StringIO()
+    log = DenialLog(Logger("router", stream=out))
+    head = "2026-12-17T05:57:33Z TRACE rx-1 ThreadId(09) zenoh::net::routing::interceptor::acl: "
+    who = "b074 on Interface(lo)+CertCommonName(localhost)+Username(operator)+Transport(Tls)+b074"
+    log.line(head + "ACL (ingress): caching permissions for `R/robot/1/com_cmd` ...")
+    for i in range(CACHE_BLOCK):
+        verdict = "is unauthorized" if i % 2 else "is authorized"
+        log.line(f"{head}{who} {verdict} to Put (ingress) on R/robot/1/com_cmd")
+    assert log.refused == 0  # evaluations, not attempts
+    log.line(
+        f"{head}Using cached result: b074 is unauthorized to Put (ingress) on R/robot/1/com_cmd"
+    )
+    log.line(f"{head}{who} is unauthorized to Put (ingress) on R/sim/truth")
+    log.line(f"{head}{who} is authorized to Put (ingress) on R/cmd/goal")
+    assert log.refused == 2
+    text = out.getvalue()
+    assert "act=put key=R/robot/1/com_cmd user=operator" in text
+    assert "act=put key=R/sim/truth user=operator" in text
+    assert "cmd/goal" not in text

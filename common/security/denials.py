@@ -12,6 +12,8 @@ skipped; an attempt on a cached key is logged from its cached result. A repeated
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import os
 import re
 import threading
@@ -32,6 +34,13 @@ CACHE_BLOCK = 9
 """Lines of permission evaluations after a ``caching permissions for`` line (one per kind of
 message: zenoh's ``compute_keyexpr_cache``)."""
 REPEAT_S = 1.0
+BATCH_S = 0.02
+"""Pause between two reads of zenoh's log: its lines wait in the pipe meanwhile."""
+PIPE_BYTES = 1 << 20
+"""The pipe's size asked for (Linux's default maximum): a batch of lines at any rate."""
+F_SETPIPE_SZ = 1031
+MARKERS = (b"unauthorized", b"caching permissions", b"WARN", b"UsrPwd", b"Accepted TLS")
+"""What a batch holds if any of its lines matters to :meth:`DenialLog.line`."""
 
 _ANSI = re.compile(r"\x1b\[[0-9;]*m")
 _THREAD = re.compile(r"ThreadId\((\d+)\)")
@@ -42,9 +51,8 @@ _DENIED = re.compile(
 )
 _ACCEPTED = re.compile(r"Accepted TLS connection on \S+ (?P<peer>\S+)\. Common Name: (?P<cn>\S*)\.")
 _AUTH = re.compile(r"UsrPwd extension - Recv (?P<step>\w+)\. (?P<why>[^.]+)\.")
-_TLS_FAILED = re.compile(
-    r"(?P<why>(?:Can not accept|Failed to accept|TLS).*(?:handshake|certificate).*)"
-)
+_TLS_FAILED = re.compile(r" WARN .*zenoh_link_tls::unicast: (?P<why>[^.]+)")
+"""A handshake the TLS listener refused (no client certificate, not TLS at all, ...)."""
 
 
 def _thread(text: str) -> str:
@@ -95,6 +103,10 @@ class DenialLog:
             self.refused += 1
             self.log.warning("refused", act="connect", reason=f"tls: {tls['why']}")
 
+    def open_block(self) -> bool:
+        """Whether a cache block is still being counted (its lines must all be read)."""
+        return bool(self._block)
+
     def _in_block(self, thread: str) -> bool:
         """Whether this line of ``thread`` is one of a cache block's evaluations (counted)."""
         left = self._block.get(thread, 0)
@@ -129,18 +141,29 @@ class DenialLog:
 
 def capture(log: Logger) -> DenialLog:
     """Route zenoh's log (stdout) through a :class:`DenialLog` on a daemon thread. Call once,
-    before the router's session opens; the process's stdout is zenoh's from then on."""
+    before the router's session opens; the process's stdout is zenoh's from then on.
+
+    The thread reads in batches (:data:`BATCH_S` apart, from a pipe of :data:`PIPE_BYTES`),
+    so the allowed messages' lines cost one wake-up a batch instead of one each, and skips a
+    batch without a refusal's marker unread line by line."""
     denials = DenialLog(log)
     read_fd, write_fd = os.pipe()
+    with contextlib.suppress(OSError):  # a smaller pipe works too: the batches are shorter
+        fcntl.fcntl(write_fd, F_SETPIPE_SZ, PIPE_BYTES)
     os.dup2(write_fd, 1)
     os.close(write_fd)
     os.environ["RUST_LOG"] = DIRECTIVES
     zenoh.try_init_log_from_env()
 
     def pump() -> None:
-        with os.fdopen(read_fd, "r", errors="replace") as stream:
-            for raw in stream:
-                denials.line(raw)
+        rest = b""
+        while chunk := os.read(read_fd, PIPE_BYTES):
+            lines = (rest + chunk).split(b"\n")
+            rest = lines.pop()
+            if denials.open_block() or any(mark in chunk for mark in MARKERS):
+                for raw in lines:
+                    denials.line(raw.decode(errors="replace"))
+            time.sleep(BATCH_S)
 
     threading.Thread(target=pump, name="zenoh-log", daemon=True).start()
     return denials
