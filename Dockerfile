@@ -23,8 +23,9 @@ COPY --from=build /opt/venv /opt/venv
 ENV PATH=/opt/venv/bin:$PATH \
     PYTHONUNBUFFERED=1 \
     PYTHONDONTWRITEBYTECODE=1 \
-    TANDEM_ZENOH_CONNECT=tcp/router:7447 \
-    TANDEM_ROUTER_LISTEN=tcp/0.0.0.0:7447
+    TANDEM_ZENOH_CONNECT=tls/router:7447 \
+    TANDEM_ROUTER_LISTEN=tls/0.0.0.0:7447 \
+    TANDEM_HOST=router
 # The services run from /app (python -m services.<name>): the scenarios and assets are found
 # next to the code, as in a checkout.
 WORKDIR /app

@@ -2,7 +2,7 @@
 
 Listen endpoints come from ``--listen`` (repeatable) or ``TANDEM_ROUTER_LISTEN``
 (comma-separated), default ``tcp/127.0.0.1:7447``. In a container listen on
-``tcp/0.0.0.0:7447`` and publish the port on 127.0.0.1 only.
+``tls/0.0.0.0:7447`` (secure, below) and publish the port on 127.0.0.1 only.
 
 With ``--secrets DIR`` (or ``TANDEM_SECRETS``, a folder made by ``tandem certs``) the router
 is secure: it listens on ``tls/`` endpoints with the certificate of its host (``--host`` or

@@ -330,3 +330,25 @@ def test_the_refusal_log_skips_cache_evaluations_and_logs_attempts() -> None:
     assert "act=put key=R/robot/1/com_cmd user=operator" in text
     assert "act=put key=R/sim/truth user=operator" in text
     assert "cmd/goal" not in text
+
+
+def test_tandem_up_secure_makes_fresh_secrets_and_passes_them_to_every_service(
+    tmp_path: Path,
+) -> None:
+    from common.security import local
+    from services.launcher.up import Deployment, build_parser
+
+    args = build_parser().parse_args(["--secure", "--out", str(tmp_path)])
+    deployment = Deployment(args, args.scenario)
+    try:
+        secrets = deployment.secrets
+        assert secrets is not None and secrets.root.stat().st_mode & 0o077 == 0
+        assert deployment.endpoint.startswith("tls/127.0.0.1:")
+        assert deployment.env["TANDEM_SECRETS"] == str(secrets.root)
+        for user in grants(Keys()):
+            assert secrets.password(user)
+    finally:
+        local.discard(deployment.secrets)  # type: ignore[arg-type]
+    plain = Deployment(build_parser().parse_args(["--out", str(tmp_path)]), args.scenario)
+    assert plain.secrets is None and "TANDEM_SECRETS" not in plain.env
+    assert plain.endpoint.startswith("tcp/127.0.0.1:")
