@@ -128,8 +128,8 @@ def deployment(
             "--quiet",
             *(["--secrets", str(secrets.root)] if secrets else []),
         ],
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
+        stdout=open(os.path.join(out, "up.log"), "wb"),  # noqa: SIM115 — the process owns it
+        stderr=subprocess.STDOUT,
         env={**os.environ},
     )
     seen: dict[int, float] = {}
@@ -161,8 +161,12 @@ def deployment(
         assert bus is not None, "router did not come up"
         with bus:
             bus.subscribe(bus.keys.truth, m.Truth, on_truth, lambda *a: None)
-            if not done.wait(timeout=ticks / 60 * 20 + 120):
-                raise RuntimeError(f"deployment reached only {len(seen)} marks")
+            deadline = time.monotonic() + ticks / 60 * 20 + 120
+            while not done.wait(timeout=1.0):
+                if proc.poll() is not None or time.monotonic() > deadline:
+                    with open(os.path.join(out, "up.log"), errors="replace") as f:
+                        tail = f.read()[-3000:]
+                    raise RuntimeError(f"deployment reached only {len(seen)} marks:\n{tail}")
     finally:
         proc.send_signal(signal.SIGINT)
         proc.wait(120)

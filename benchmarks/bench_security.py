@@ -5,7 +5,8 @@ control against the same without, measured in the same run.
 
 - **latency**: two routers (``common.router``) on free loopback ports, one plain (``tcp/``),
   one secure (``tls/``, passwords, the access control generated from ``common/keys.py``, the
-  refusal log on). Through each, the MPC's user publishes ``robot/1/com_cmd`` with
+  refusal log on), and a third secure one without the refusal log (``--no-refusal-log``: what
+  reading zenoh's trace log costs). Through each, the MPC's user publishes ``robot/1/com_cmd`` with
   :class:`common.bus.TypedPublisher` and the simulator's user receives it with
   :meth:`common.bus.Bus.subscribe`, one message at a time (latency, not throughput), in
   alternating rounds; p50 and p99 of each.
@@ -42,8 +43,8 @@ from common.security.layout import Secrets
 ROOT = "bench"
 
 
-def _router(endpoint: str, secrets: Secrets | None) -> subprocess.Popen:
-    args = ["--secrets", str(secrets.root)] if secrets else []
+def _router(endpoint: str, secrets: Secrets | None, *extra: str) -> subprocess.Popen:
+    args = ["--secrets", str(secrets.root), *extra] if secrets else []
     proc = subprocess.Popen(
         [sys.executable, "-m", "common.router", "--listen", endpoint, *args],
         stdout=subprocess.DEVNULL,
@@ -94,12 +95,22 @@ def main(argv: list[str] | None = None) -> int:
     folder = Path(tempfile.mkdtemp(prefix="bench-secrets-"))
     secrets = generate(folder / "s")
     plain_ep, secure_ep = f"tcp/127.0.0.1:{free_port()}", f"tls/127.0.0.1:{free_port()}"
-    routers = [_router(plain_ep, None), _router(secure_ep, secrets)]
-    lat: dict[str, list[np.ndarray]] = {"plain": [], "secure": []}
+    quiet_ep = f"tls/127.0.0.1:{free_port()}"
+    routers = [
+        _router(plain_ep, None),
+        _router(secure_ep, secrets),
+        _router(quiet_ep, secrets, "--no-refusal-log"),
+    ]
+    kinds = {
+        "plain": (plain_ep, None),
+        "secure": (secure_ep, secrets),
+        "no-log": (quiet_ep, secrets),
+    }
+    lat: dict[str, list[np.ndarray]] = {name: [] for name in kinds}
     try:
-        for _ in range(2):  # interleaved: both share whatever else the machine does
-            lat["plain"].append(latency(plain_ep, None, count // 2))
-            lat["secure"].append(latency(secure_ep, secrets, count // 2))
+        for _ in range(4):  # interleaved: all share whatever else the machine does
+            for name, (endpoint, folder) in kinds.items():
+                lat[name].append(latency(endpoint, folder, count // 4))
     finally:
         for proc in routers:
             proc.terminate()
@@ -114,10 +125,12 @@ def main(argv: list[str] | None = None) -> int:
     for name, runs in lat.items():
         us = np.concatenate(runs) * 1e6
         p[name] = (float(np.percentile(us, 50)), float(np.percentile(us, 99)))
-        print(f"  {name:6s}  p50 {p[name][0]:7.1f} us  p99 {p[name][1]:7.1f} us")
+        label = {"no-log": "secure, refusal log off"}.get(name, name)
+        print(f"  {label:24s}  p50 {p[name][0]:7.1f} us  p99 {p[name][1]:7.1f} us")
     print(
         f"  ratio plain/secure: p50 {p['plain'][0] / p['secure'][0]:.2f}  "
-        f"p99 {p['plain'][1] / p['secure'][1]:.2f}"
+        f"p99 {p['plain'][1] / p['secure'][1]:.2f}  (refusal log off: p50 "
+        f"{p['plain'][0] / p['no-log'][0]:.2f}  p99 {p['plain'][1] / p['no-log'][1]:.2f})"
     )
     print(f"deployment, default scenario, lockstep, {ticks} ticks, median of {rounds} rounds")
     med = {name: statistics.median(r) for name, r in speed.items()}
