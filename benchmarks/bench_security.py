@@ -14,7 +14,9 @@ control against the same without, measured in the same run.
   in alternating rounds (:func:`benchmarks.bench_deployment.deployment`); median sim s per
   wall s of each.
 
-Ratios: plain latency / secure latency, secure speed / plain speed (1 = free; target ≥ 0.9).
+Ratios: plain latency / secure latency, secure speed / plain speed (1 = free; target ≥ 0.9);
+for the speed also the median of each round's pair (plain and secure run back to back), which
+a shared machine's drift between rounds disturbs less.
 """
 
 from __future__ import annotations
@@ -137,7 +139,12 @@ def main(argv: list[str] | None = None) -> int:
     for name, runs in speed.items():
         rounds_text = ", ".join(f"{r:.2f}" for r in runs)
         print(f"  {name:6s}  {med[name]:6.2f} sim s / wall s  (rounds: {rounds_text})")
-    print(f"  ratio secure/plain: {med['secure'] / med['plain']:.2f}")
+    paired = [s / p for s, p in zip(speed["secure"], speed["plain"], strict=True)]
+    print(
+        f"  ratio secure/plain: {med['secure'] / med['plain']:.2f} of the medians; "
+        f"median of the rounds' pairs {statistics.median(paired):.2f} "
+        f"({', '.join(f'{r:.2f}' for r in paired)})"
+    )
     return 0
 
 

@@ -244,6 +244,7 @@ def test_secrets_are_private(tmp_path: Path) -> None:
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(2400)  # two whole runs, minutes each on a shared 2-core machine
 def test_the_default_scenario_under_security_reaches_its_goal_with_the_same_truth(
     tmp_path: Path,
 ) -> None:
