@@ -51,6 +51,9 @@ _DENIED = re.compile(
 )
 _ACCEPTED = re.compile(r"Accepted TLS connection on \S+ (?P<peer>\S+)\. Common Name: (?P<cn>\S*)\.")
 _AUTH = re.compile(r"UsrPwd extension - Recv (?P<step>\w+)\. (?P<why>[^.]+)\.")
+PROBE = "handshake eof"
+"""A connection closed before its first TLS byte: a port probe (the launcher's wait for the
+router, compose's health check), not an attempt to get in."""
 _TLS_FAILED = re.compile(r" WARN .*zenoh_link_tls::unicast: (?P<why>[^.]+)")
 """A handshake the TLS listener refused (no client certificate, not TLS at all, ...)."""
 
@@ -99,7 +102,7 @@ class DenialLog:
                 reason=f"credentials: {auth['why']}",
                 peer=self._peer.pop(thread, "?"),
             )
-        elif (tls := _TLS_FAILED.search(text)) is not None:
+        elif (tls := _TLS_FAILED.search(text)) is not None and PROBE not in tls["why"]:
             self.refused += 1
             self.log.warning("refused", act="connect", reason=f"tls: {tls['why']}")
 
