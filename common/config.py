@@ -216,9 +216,15 @@ class FsmConfig(Section, kw_only=True):
     footsteps_republish_s: float = 1.0
     """Footsteps go out when they change, and unchanged at least this often, s (for a
     service that (re)joins mid-run)."""
-    step_aside_max: float = 0.02
-    """The most one step moves toward the MPC's ``step_aside`` offset, m (see
-    :attr:`MpcConfig.step_aside_deadband`)."""
+    correction_step_max: float = 0.02
+    """The most one step moves to close an error its nominal displacement cannot scale, m:
+    across the carrying axis toward the MPC's ``step_aside`` offset (see
+    :attr:`MpcConfig.step_aside_deadband`), and along it in a settling step."""
+    settle_rounds_max: int = 3
+    """Settling rounds a plan may end with (0: none), each the pair stepping once in place
+    with each foot to close the RP_err (state ≠ 1) or the ``step_aside`` offset that the
+    plan's end cut short: a standing pair takes no steps for the FSM to modify. Not in the
+    paper, whose walks end in sync."""
 
 
 class ArmConfig(Section, kw_only=True):

@@ -153,3 +153,96 @@ def test_a_modification_plans_no_more_separation_than_half_the_error_needs():
 def test_without_an_error_the_fsm_state_alone_does_not_modify_steps():
     s = _run_with_error(FootstepSchedule(2, CFG, DT), CFG.start_delay + 4.5 * STEP, 2, 0.0)
     assert not s.modified
+
+
+def _run_aside(sched, t_end, aside):
+    t, k = 0.0, 0
+    while t <= t_end + 1e-9:
+        sched.advance(t, 1, 0.0, aside)
+        k += 1
+        t = k * DT
+    return sched
+
+
+def test_steps_move_aside_toward_the_mpcs_offset_at_most_correction_step_max_each():
+    """A 3 cm offset across the axis asked of robot 2: its next steps move 2 cm, then the
+    last 1 cm, and every later step keeps the 3 cm; nothing moves along the axis."""
+    s = FootstepSchedule(2, CFG, DT)
+    s.load(nominal(robot=2), stamp=0.0)
+    _run_aside(s, CFG.start_delay + 3.5 * STEP, (0.0, 0.03))
+    landed = [st.xy[1] - st.nominal.y for st in s._steps[: s.locked_count]]
+    assert landed == pytest.approx([0.0, CFG.correction_step_max, 0.03, 0.03])
+    assert all(
+        f.y - n.y == pytest.approx(0.03)
+        for f, n in zip(s.footsteps()[-3:], nominal(2)[-3:], strict=True)
+    )
+    assert all(st.xy[0] == pytest.approx(st.nominal.x) for st in s._steps)
+
+
+@pytest.mark.parametrize("aside", [None, (0.0, 0.0)])
+def test_no_step_aside_leaves_the_plan_as_it_is(aside):
+    s = FootstepSchedule(1, CFG, DT)
+    s.load(nominal(), stamp=0.0)
+    _run_aside(s, CFG.start_delay + 4.5 * STEP, aside)
+    assert not s.modified
+
+
+def _plan_end(n=8):
+    return CFG.start_delay + nominal(n=n)[-1].t_end
+
+
+class _Clock:
+    """Advances one schedule tick by tick, from t = 0, with the FSM state and RP_err given."""
+
+    def __init__(self, sched):
+        self.sched, self.k = sched, 0
+        sched.load(nominal(robot=sched.robot), stamp=0.0)
+
+    def until(self, t_end, state, rp_err):
+        while self.k * DT <= t_end + 1e-9:
+            self.sched.advance(self.k * DT, state, rp_err)
+            self.k += 1
+        return self.sched
+
+
+def test_a_plan_ending_out_of_sync_ends_in_settling_steps_that_close_half_the_error():
+    """RP_err −1.2 cm (too close) in state 2 as the plan ends: robot 2 (the leader along +x)
+    stands the MPC's horizon longer, then steps each foot once in place, 6 mm forward (its
+    half of the error, within fsm.correction_step_max); no planned step moves."""
+    clock = _Clock(FootstepSchedule(2, CFG, DT))
+    s = clock.until(_plan_end() - 2 * DT, 1, -0.012)
+    n = len(s._steps)
+    clock.until(_plan_end() + 0.5, 2, -0.012)
+    assert len(s._steps) == n + 2 and not s.done
+    settle = s._steps[n:]
+    assert [st.nominal.side for st in settle] == [st.nominal.side for st in s._steps[n - 2 : n]]
+    assert settle[0].nominal.t_end - _plan_end() + CFG.start_delay > s.settle_lead
+    clock.until(_plan_end() + s.settle_lead + 3 * STEP, 2, -0.012)
+    assert settle[0].xy[0] - settle[0].nominal.x == pytest.approx(0.006, abs=1e-9)
+    assert all(st.xy[0] == pytest.approx(st.nominal.x) for st in s._steps[:n])
+
+
+def test_a_plan_ending_in_sync_ends_as_planned():
+    s = _Clock(FootstepSchedule(2, CFG, DT)).until(_plan_end() + 1.0, 1, 0.0)
+    assert len(s._steps) == 8 and s.done
+
+
+def test_settling_stops_after_settle_rounds_max():
+    s = _Clock(FootstepSchedule(2, CFG, DT)).until(_plan_end() + 20.0, 2, -0.012)
+    assert len(s._steps) == 8 + 2 * CFG.settle_rounds_max and s.done
+
+
+def test_a_pair_leaving_sync_after_its_plan_ended_settles_from_where_it_stands():
+    """A late slip shows in RP_err only after the last step: the standing pair re-opens its
+    final stance and steps in place once the MPC's horizon ahead."""
+    clock = _Clock(FootstepSchedule(2, CFG, DT))
+    s = clock.until(_plan_end() + 2.0, 1, 0.0)
+    assert s.done and len(s._steps) == 8
+    clock.until(_plan_end() + 2.5, 2, -0.012)
+    assert not s.done and len(s._steps) == 10
+    upcoming = s.footsteps()
+    assert {f.side for f in upcoming if f.t_start > clock.k * DT} == {"left", "right"}
+    first_landing = min(f.t_start for f in upcoming if f.t_start > clock.k * DT)
+    assert first_landing > _plan_end() + 2.0 + s.settle_lead  # the swing is a horizon away
+    clock.until(_plan_end() + 2.5 + s.settle_lead + 3 * STEP, 2, -0.012)
+    assert s._steps[8].xy[0] - s._steps[8].nominal.x == pytest.approx(0.006, abs=1e-9)

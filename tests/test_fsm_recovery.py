@@ -47,7 +47,9 @@ def _room(**overrides: object) -> dict:
     return raw
 
 
-def _carry_with_slip(raw: dict, robot: int, dx: float, dy: float = 0.0) -> None:
+def _carry_with_slip(
+    raw: dict, robot: int, dx: float, dy: float = 0.0, *, moves_fsm: bool = True
+) -> None:
     s = scenario_from_dict(raw)
     c = Composition(s)
     g = s.world.goal
@@ -76,7 +78,8 @@ def _carry_with_slip(raw: dict, robot: int, dx: float, dy: float = 0.0) -> None:
     normal = max(com_feet[:slip_tick])
     assert max(com_feet[slip_tick:]) <= normal + 0.01, (max(com_feet[slip_tick:]), normal)
     assert fsm[-1] == (1, 1), fsm[-1]
-    assert any(f != (1, 1) for f in fsm[slip_tick:]), "the slip never moved the FSM"
+    if moves_fsm:
+        assert any(f != (1, 1) for f in fsm[slip_tick:]), "the slip never moved the FSM"
 
 
 def test_an_unknown_table_mass_and_a_3_cm_slip_with_tight_thresholds_are_recovered() -> None:
@@ -92,6 +95,18 @@ def test_the_papers_heaviest_payload_unknown_and_a_slip_toward_the_partner_are_r
     default thresholds, robot 1 slips 3 cm forward (toward robot 2)."""
     raw = _room(**{"world__payload": 2.23})
     _carry_with_slip(raw, robot=1, dx=0.03)
+
+
+def test_a_slip_across_the_carrying_axis_under_an_unknown_load_leaves_the_table_on_heading() -> (
+    None
+):
+    """Robot 2 slips 3 cm sideways carrying 2 kg the model does not know: the table turned
+    0.07 rad against the goal's heading until both robots stepped half of it back."""
+    _carry_with_slip(_room(**{"world__payload": 2.0}), robot=2, dx=0.0, dy=0.03, moves_fsm=False)
+
+
+def test_a_diagonal_slip_of_the_follower_is_closed_along_and_across_the_axis() -> None:
+    _carry_with_slip(_room(**{"world__payload": 1.5}), robot=1, dx=0.02, dy=-0.02)
 
 
 def test_the_default_scenario_still_starts_in_sync() -> None:

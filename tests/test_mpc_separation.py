@@ -96,3 +96,52 @@ def _header():
     from common.messages import Header
 
     return Header(stamp=0.0, tick=0, sender="central_mpc", seq=0)
+
+
+def _object_poses_2d(offset: tuple[float, float]) -> tuple:
+    """The table's pose in each torso frame for robot 2's torso at ``offset`` (x, y, m) from
+    robot 1's, both facing along x toward each other (robot 1 +x, robot 2 −x)."""
+    torsos = ((0.0, 0.0, 0.0), (offset[0], offset[1], np.pi))
+    mid = se2(0.5 * offset[0], 0.5 * offset[1], 0.0)
+    return tuple(se2_params(se2_inv(se2(*t)) @ mid) for t in torsos)
+
+
+def test_a_slip_across_the_axis_asks_each_robot_to_step_half_of_it_back() -> None:
+    """Robot 2 slipped 3 cm to +y: the table says so, the odometry does not. Robot 1 is
+    asked to step 1.5 cm to +y and robot 2 1.5 cm to −y, across the real line (the real
+    pair back on its plan's line), and the torso yaws follow the real line meanwhile, not
+    the state's."""
+    mpc = CentralMpc(SCENARIO.model, SCENARIO.mpc, SCENARIO.gait)
+    com1, com2 = np.array([0.0, 0.0, 0.0]), np.array([L, 0.0, np.pi])
+    T = SCENARIO.model.T
+    out = None
+    for k in range(round(10 * SCENARIO.mpc.separation_time_constant / T)):
+        out = mpc.step(
+            com1, com2, _feet(0.0), _feet(L), 0.3, k * T, object_poses=_object_poses_2d((L, 0.03))
+        )
+    assert out is not None
+    aside = [c.step_aside for c in out.commands]
+    theta = np.arctan2(0.03, L)  # the real line, across which the steps move
+    across = 0.015 * np.array([-np.sin(theta), np.cos(theta)])
+    assert aside[0] == pytest.approx(across, abs=2e-4)
+    assert aside[1] == pytest.approx(-across, abs=2e-4)
+    assert out.commands[0].yaw == pytest.approx(theta, abs=1e-3)
+    assert out.commands[0].to_message(_header()).step_aside == pytest.approx(aside[0].tolist())
+
+
+def test_a_lateral_offset_within_the_deadband_moves_no_step() -> None:
+    mpc = CentralMpc(SCENARIO.model, SCENARIO.mpc, SCENARIO.gait)
+    com1, com2 = np.array([0.0, 0.0, 0.0]), np.array([L, 0.0, np.pi])
+    small = 0.9 * SCENARIO.mpc.step_aside_deadband
+    T = SCENARIO.model.T
+    for k in range(round(10 * SCENARIO.mpc.separation_time_constant / T)):
+        out = mpc.step(
+            com1, com2, _feet(0.0), _feet(L), 0.3, k * T, object_poses=_object_poses_2d((L, small))
+        )
+    assert all(not np.any(c.step_aside) for c in out.commands)
+
+
+def _header():
+    from common.messages import header
+
+    return header(0.0, 0, "central_mpc", 0)

@@ -14,7 +14,8 @@ Per tick (section 6, Fig. 14):
    and jumping the state to them would move the commanded (real) CoM off its feet.
 3. Separation: the pair's separation measured through the table (eqs. 21-22) against the
    state's (:mod:`~services.central_mpc.separation`); both axes solve on the measured one,
-   which a slip changes while the odometry does not see it.
+   which a slip changes while the odometry does not see it, the carrying axis is the real
+   line, and each command asks its robot's steps to undo δ's part across it (step aside).
 4. Mass update: both axis models follow the carried-mass estimate (threshold); the rest
    separation Δx_c* of the model's mass goes out with every command.
 5. Both axes are solved in the carrying-axis frame: sagittal (coupled through K1, K2, L)
@@ -39,13 +40,17 @@ from common import messages as msg
 from common.arrays import Array
 from common.config import GaitConfig, ModelConfig, MpcConfig
 from common.filters import low_pass, low_pass_gain
-from common.geometry import Pose2, relative_pose, wrap_angle
+from common.geometry import Pose2, wrap_angle
 from common.model import rest_delta_xc
 from common.pair import from_axis_frame, to_axis_frame
 from services.central_mpc.axis_mpc import AxisMpc
 from services.central_mpc.outputs import ComCommand, ControlOutput, PlanData
 from services.central_mpc.qp import MpcSolveError
-from services.central_mpc.separation import SeparationOffset
+from services.central_mpc.separation import (
+    SeparationOffset,
+    measured_separation,
+    steps_aside,
+)
 from services.central_mpc.stop import stop_step
 from services.central_mpc.zmp_reference import (
     ReferenceOffset,
@@ -205,24 +210,14 @@ class CentralMpc:
         vels = [None if v is None else np.asarray(v, dtype=float)[:2] for v in (com_vel1, com_vel2)]
         states = self._update_state(measured, vels, t)
         if object_poses is not None and None not in object_poses:
-            # Both separations in world axes: robot 2's torso in robot 1's torso frame
-            # (eq. 22), turned by robot 1's yaw (odometry measures it without drift). An
-            # offset between the robots' own frames is a world vector, which the axis
-            # frame turns with the pair.
-            if np.size(com1) > 2:
-                yaw1 = float(np.asarray(com1, dtype=float)[2])
-            else:
-                d = states[1].pos - states[0].pos - self.separation.delta
-                yaw1 = math.atan2(d[1], d[0])
-            rx, ry, _ = relative_pose(*object_poses)
-            c, s_ = math.cos(yaw1), math.sin(yaw1)
-            measured = np.array([c * rx - s_ * ry, s_ * rx + c * ry])
+            d = states[1].pos - states[0].pos - self.separation.delta
+            own = np.asarray(com1, dtype=float)
+            yaw1 = float(own[2]) if own.size > 2 else math.atan2(d[1], d[0])
+            measured = measured_separation(object_poses, yaw1)  # type: ignore[arg-type]
             self.separation.update(states[1].pos - states[0].pos, measured)
-        # The carrying axis along the torsos' real line: the MPC's own state (the one it
-        # controls and the simulator tracks in the robots' frames) less δ, the offset between
-        # those frames. Not the raw odometry, whose drift would turn the axis (the commanded
-        # torso yaws and the frame of both QPs) off the CoM line; not the state alone, which
-        # a slip across the axis turns against the real pair.
+        # The carrying axis is the torsos' real line, the state's separation less δ: not the
+        # raw odometry, whose drift would turn it (the commanded torso yaws and the QPs'
+        # frame) off the CoM line, nor the state alone, which a slip across it turns.
         d = states[1].pos - states[0].pos - self.separation.delta
         theta = math.atan2(d[1], d[0])
         self.sagittal.set_mass(mass)
@@ -237,7 +232,7 @@ class CentralMpc:
         delta = to_axis_frame(self.separation.delta, theta)
         shift = np.array([0.5 * delta, -0.5 * delta])
         P = P + shift
-        self._aside = self._steps_aside(delta[1], theta)
+        self._aside = steps_aside(delta[1], theta, self.cfg.step_aside_deadband)
         x_sag = np.array([P[0, 0], V[0, 0], Acc[0, 0], P[1, 0], V[1, 0], Acc[1, 0]])
         x_lat = np.array([P[0, 1], V[0, 1], Acc[0, 1], P[1, 1], V[1, 1], Acc[1, 1]])
 
@@ -362,19 +357,6 @@ class CentralMpc:
             self.sagittal.set_mass(mass)
             self.lateral.set_mass(mass)
         return self.hold(safe_stop=safe_stop)
-
-    def _steps_aside(self, delta_lateral: float, theta: float) -> tuple[Array, Array]:
-        """Each robot's step offset across the axis that undoes δ's lateral part, m, world.
-
-        δ = the state's separation − the real one, so robot 1 steps by −δ⊥/2 and robot 2 by
-        +δ⊥/2: the real pair is back on the line its plan has (the offset between the
-        frames stays, and so does δ, which keeps the offset for the rest of the plan).
-        Below ``mpc.step_aside_deadband`` neither moves.
-        """
-        if abs(delta_lateral) <= self.cfg.step_aside_deadband:
-            return np.zeros(2), np.zeros(2)
-        across = from_axis_frame(np.array([0.0, 0.5 * delta_lateral]), theta)
-        return -across, across
 
     def hold(
         self,

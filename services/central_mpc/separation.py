@@ -22,11 +22,15 @@ sees the measured Δx_c) and shifts the commands back into the robots' own frame
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from common.arrays import Array
 from common.config import MpcConfig
 from common.filters import low_pass, low_pass_gain
+from common.geometry import Pose2, relative_pose
+from common.pair import from_axis_frame
 
 
 class SeparationOffset:
@@ -47,3 +51,23 @@ class SeparationOffset:
         offset = np.asarray(predicted, dtype=float) - measured
         self.delta = low_pass(self.delta, offset, self.gain)
         return self.delta
+
+
+def measured_separation(object_poses: tuple[Pose2, Pose2], yaw1: float) -> Array:
+    """Robot 2's torso minus robot 1's through the table, m, world axes: robot 2's torso in
+    robot 1's torso frame (eq. 22, from the table's pose in each torso frame, eq. 21),
+    turned by robot 1's yaw ``yaw1`` (rad; odometry measures it without drift)."""
+    rx, ry, _ = relative_pose(*object_poses)
+    c, s = math.cos(yaw1), math.sin(yaw1)
+    return np.array([c * rx - s * ry, s * rx + c * ry])
+
+
+def steps_aside(delta_lateral: float, theta: float, deadband: float) -> tuple[Array, Array]:
+    """Each robot's step offset across the carrying axis θ (rad) that undoes δ's lateral
+    part ``delta_lateral`` (m), m, world: robot 1 −δ⊥/2, robot 2 +δ⊥/2, so the real pair is
+    back on its plan's line (δ, the offset between the frames, stays, and so does the
+    offset of every later step). Neither moves within ``deadband`` (m)."""
+    if abs(delta_lateral) <= deadband:
+        return np.zeros(2), np.zeros(2)
+    across = from_axis_frame(np.array([0.0, 0.5 * delta_lateral]), theta)
+    return -across, across

@@ -114,7 +114,14 @@ class RobotAgent:
             g=scenario.model.g, dt=self.dt, time_constant=scenario.estimator.mass_time_constant
         )
         self.fsm = SyncFsm(scenario.fsm)
-        self.schedule = FootstepSchedule(robot, scenario.fsm, self.dt, collides=collides)
+        self.schedule = FootstepSchedule(
+            robot,
+            scenario.fsm,
+            self.dt,
+            collides=collides,
+            gait=scenario.gait,
+            settle_lead=scenario.mpc.horizon_s,
+        )
         self.compliance = ArmCompliance(self.arm, scenario.arm, self.kp, self.dt, self.q_ref)
         self._hand_ref = hands_midpoint(*self.compliance.hand_refs)
         self._stop_wanted = ""

@@ -15,14 +15,25 @@ step is scaled by :func:`services.robot_agent.fsm.step_scale`, and the change is
 over to every later step (a cumulative offset), since the aim is to make up the position
 error for good. Across the carrying axis, the steps move toward the offset the central MPC
 asks for (``ComCmd.step_aside``, which undoes a slip across the axis), at most
-``fsm.step_aside_max`` per step. Every modified footprint is checked with ``collides`` (the
+``fsm.correction_step_max`` per step. Every modified footprint is checked with ``collides`` (the
 scenario map) and falls back to the unmodified step when it collides.
+
+A plan ends in settling steps when the pair is out of sync from one tick before its end on
+(the FSM not in state 1, or the ``step_aside`` offset not yet reached; a late slip shows in
+RP_err only as the arms give): the final stand lasts ``settle_lead`` longer (the MPC's
+preview horizon, so its ZMP reference sees the swings coming), then each foot steps once in
+place, moved by the same bounded corrections (:meth:`_settle`), at most
+``fsm.settle_rounds_max`` times per plan.
 
 Holding (partner silent or on another plan, stop command, MPC gone) stops the robot with
 both feet down as soon as it can: with both feet on the ground (double support) the plan
 clock freezes at once, so no foot lifts; with a foot in the air it runs on until that foot
 lands and freezes there. A hold therefore takes at most one swing
 (``(1 − double_support_ratio) · step_duration``, 0.42 s by default), never a whole step.
+
+Why one file of over 400 lines: the schedule is one state machine (the plan clock, locked
+steps, the FSM's and the MPC's corrections, holds, settling) whose parts read and write the
+same list of steps; split, they would share that private state across modules.
 """
 
 from __future__ import annotations
@@ -31,10 +42,11 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
+import msgspec
 import numpy as np
 
 from common.arrays import Array
-from common.config import FsmConfig
+from common.config import FsmConfig, GaitConfig, MpcConfig
 from common.footsteps import has_landed, has_lifted
 from common.messages import Footstep
 from services.robot_agent.fsm import step_scale
@@ -42,6 +54,10 @@ from services.robot_agent.fsm import step_scale
 
 def _nominal_xy(step: _Step) -> Array:
     return np.array([step.nominal.x, step.nominal.y])
+
+
+def _nominal_xy_of(step: Footstep) -> Array:
+    return np.array([step.x, step.y])
 
 
 FootCollision = Callable[[float, float, float], bool]
@@ -66,6 +82,8 @@ class _Step:
     """Sim time support ended once past, s."""
     scale: float = 1.0
     modified: bool = False
+    settling: bool = False
+    """A settling step (in place at the plan's end), not the planner's."""
 
 
 @dataclass
@@ -77,7 +95,14 @@ class FootstepSchedule:
     dt: float
     """Control period T, s."""
     collides: FootCollision | None = None
+    gait: GaitConfig = field(default_factory=GaitConfig)
+    """Step duration and double-support ratio of the settling steps."""
+    settle_lead: float = MpcConfig().horizon_s
+    """How much longer the final stand lasts before settling steps swing, s (≥ the MPC's
+    preview horizon N·T)."""
     _steps: list[_Step] = field(default_factory=list)
+    _settled: int = 0
+    """Settling rounds this plan has taken."""
     _t0: float | None = None
     _p: float = 0.0
     _t: float | None = None
@@ -110,6 +135,7 @@ class FootstepSchedule:
         self._offset = np.zeros(2)
         self._pending = np.zeros(2)
         self._freeze_at = None if not self.hold_reason else 0.0
+        self._settled = 0
 
     @property
     def start_time(self) -> float | None:
@@ -203,6 +229,8 @@ class FootstepSchedule:
                 p = min(p, max(self._freeze_at, self._p))
             self._p = p
         self._t = t
+        if self._settle_due(fsm_state):
+            self._settle()
         # Tentative modification of the next step, from the FSM state now.
         self._pending = self._increment(self._next, fsm_state)
         started = t >= self._t0 - 1e-9
@@ -226,7 +254,8 @@ class FootstepSchedule:
 
     def _increment(self, k: int, fsm_state: int) -> Array:
         """Offset change of step k, m, world: in ``fsm_state``, (scale − 1) × its displacement
-        along the carrying axis; across it, :meth:`_stepped_aside`."""
+        along the carrying axis (a settling step: ``fsm.correction_step_max`` toward closing
+        RP_err); across it, :meth:`_stepped_aside`."""
         if k == 0 or k >= len(self._steps):
             return np.zeros(2)
         cur, prev = self._steps[k].nominal, self._steps[k - 1].nominal
@@ -234,16 +263,67 @@ class FootstepSchedule:
         aside = self._stepped_aside(axis)
         if fsm_state == 1:
             return aside
+        if self._steps[k].settling:
+            direction = math.copysign(1.0, self._need_along(axis)) * self._separating(axis)
+            return self._bounded(self.cfg.correction_step_max * direction, axis) + aside
         along = float(np.dot([cur.x - prev.x, cur.y - prev.y], axis))
         scale = step_scale(fsm_state, self.robot, along, self.cfg)
         return self._bounded((scale - 1.0) * along * axis, axis) + aside
 
+    def _separating(self, axis: Array) -> Array:
+        """The direction in which this robot's foot moving adds to the pair's separation."""
+        return axis if self.robot == 2 else -axis
+
+    def _need_along(self, axis: Array) -> float:
+        """Separation this robot's coming steps still have to add, m: its half of −RP_err
+        less what its planned but not yet walked offsets add (0 if RP_err is unknown)."""
+        if self._rp_err is None:
+            return 0.0
+        planned = float(np.dot(self._offset - self._walked(), self._separating(axis)))
+        return -0.5 * self._rp_err - planned
+
+    def _settle_due(self, fsm_state: int) -> bool:
+        """The plan is one tick from its end or past it, out of sync, with settling rounds
+        left."""
+        if (
+            not self._steps
+            or self._freeze_at is not None
+            or self._settled >= self.cfg.settle_rounds_max
+            or self._next < len(self._steps)
+        ):
+            return False
+        if self._p < self._steps[-1].nominal.t_end - self.dt - 1e-9:
+            return False
+        axis = carrying_axis(self.robot, self._steps[-1].nominal.yaw)
+        across = np.array([-axis[1], axis[0]])
+        off_aside = abs(float(np.dot(self._aside - self._offset, across)))
+        return fsm_state != 1 or off_aside > 1e-3
+
+    def _settle(self) -> None:
+        """Stand ``settle_lead`` longer, then step each foot once in place: the foot that
+        landed first lifts, lands (1 − r)·Ts later, the other follows one Ts after it, and
+        both stand Ts (r = gait.double_support_ratio, Ts = gait.step_duration)."""
+        ts, r = self.gait.step_duration, self.gait.double_support_ratio
+        first, second = self._steps[-2], self._steps[-1]
+        lift = max(first.nominal.t_end, self._p) + self.settle_lead
+        end = lift + ts + (1.0 - r) * ts + ts
+        first.nominal = msgspec.structs.replace(first.nominal, t_end=lift)
+        second.nominal = msgspec.structs.replace(second.nominal, t_end=lift + ts)
+        # Past the plan's end the final stance is open again: its feet never left the floor.
+        first.t_end = second.t_end = None
+        self._first_open = min(self._first_open, len(self._steps) - 2)
+        for prev, land in ((first, lift + (1.0 - r) * ts), (second, lift + ts + (1.0 - r) * ts)):
+            step = msgspec.structs.replace(prev.nominal, t_start=land, t_end=end)
+            self._steps.append(_Step(nominal=step, xy=_nominal_xy_of(step), settling=True))
+        self._checked_cache.clear()  # keyed by the nominal steps' ids, two of which changed
+        self._settled += 1
+
     def _stepped_aside(self, axis: Array) -> Array:
         """The move across ``axis`` toward the MPC's ``step_aside``, from the locked steps'
-        offset, at most ``fsm.step_aside_max``, m, world."""
+        offset, at most ``fsm.correction_step_max``, m, world."""
         across = np.array([-axis[1], axis[0]])
         need = float(np.dot(self._aside - self._offset, across))
-        cap = self.cfg.step_aside_max
+        cap = self.cfg.correction_step_max
         return float(np.clip(need, -cap, cap)) * across
 
     def _bounded(self, increment: Array, axis: Array) -> Array:
@@ -259,15 +339,16 @@ class FootstepSchedule:
         """
         if self._rp_err is None or not np.any(increment):
             return increment
-        sign = 1.0 if self.robot == 2 else -1.0  # this foot moving +axis: pair separation +
-        effect = sign * float(np.dot(increment, axis))
-        support = self._steps[min(self._first_open, self._next - 1)] if self._next else None
-        walked = np.zeros(2) if support is None else support.xy - _nominal_xy(support)
-        planned = sign * float(np.dot(self._offset - walked, axis))
-        need = -0.5 * self._rp_err - planned
+        effect = float(np.dot(increment, self._separating(axis)))
+        need = self._need_along(axis)
         if effect * need <= 0.0:
             return np.zeros(2)  # what is planned already closes the error
         return increment * min(1.0, abs(need) / abs(effect))
+
+    def _walked(self) -> Array:
+        """The offset of the step in support now: what the CoM already walked onto, m."""
+        support = self._steps[min(self._first_open, self._next - 1)] if self._next else None
+        return np.zeros(2) if support is None else support.xy - _nominal_xy(support)
 
     def _checked(self, nominal: Footstep, offset: Array) -> Array:
         """Position nominal + offset, or a fallback that does not collide (then the nominal)."""
