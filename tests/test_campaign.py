@@ -11,6 +11,7 @@ import contextlib
 import json
 import math
 import os
+import secrets
 import shutil
 import signal
 import subprocess
@@ -284,7 +285,9 @@ def _ray_head(ray: str, port: int, env: dict[str, str]) -> Iterator[None]:
 def test_the_ray_engine_gives_the_local_engines_rows(tmp_path) -> None:
     ray = _ray_cli()
     port = free_port()
-    env = _env()
+    # Ray's token authentication (on by default for a local cluster): the head and the
+    # campaign's driver share one token.
+    env = {**_env(), "RAY_AUTH_MODE": "token", "RAY_AUTH_TOKEN": secrets.token_hex(32)}
     with _ray_head(ray, port, env):
         ray_out, local_out = tmp_path / "ray-out", tmp_path / "local-out"
         common = [str(SMOKE), "--trials", "4", "--no-plot"]
