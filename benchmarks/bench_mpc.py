@@ -1,27 +1,37 @@
-"""Per-tick central MPC time (build + solve), one axis and both, PIQP vs OSQP vs ProxQP.
+"""Per-tick central MPC time (build + solve), one axis and both: DAQP against its peers.
 
 ``python -m benchmarks.bench_mpc [--quick]``
 
 The ticks are those of a closed-loop walk of the linear model (Fig. 10 scenario: robot 2
-takes two longer steps, default Δx_c bounds ±5 cm active in the horizon tail), recorded
-once; every solver then replays the identical soft-bounded QPs (same P, c, A, b, G, h):
+takes two longer steps; the default Δx_c bounds ±5 cm bind on the sagittal axis from tick
+~105 on), recorded once; every solver then replays the identical soft-bounded QPs (same P,
+c, A, b, G, h). The full run times ticks 0-359 (unconstrained and constrained); ``--quick``
+times ticks 120-239, every one of which has a binding bound, so it measures the
+constrained solve.
 
-- ``piqp``: services.central_mpc.qp.AxisQp, PIQP sparse, set up once, ``update`` per tick;
-- ``controller``: the controller's path (AxisMpc: closed form; if a bound binds, the
-  certified condensed active-set solve, warm-started; PIQP only if that does not certify);
+- ``daqp``: the controller's path (AxisMpc: closed form; if a bound binds, DAQP on the
+  condensed problem, one ``daqp.Model`` set up per mass; PIQP only if DAQP does not
+  certify);
+- ``active_set``: the same path with the hand-written dual active set of
+  :mod:`benchmarks.peer_active_set` (warm-started, certified) in DAQP's place;
+- ``piqp``: services.central_mpc.qp.AxisQp, PIQP sparse, set up once, ``update`` per tick
+  (the reference and the fallback);
 - ``osqp``: OSQP on the same sparse QP with hard bounds (same solution, see ``hard``),
   set up once, ``update`` + warm start per tick;
 - ``proxqp``: ProxQP sparse on the same hard-bounded QP, set up once, ``update`` per tick;
 - ``closed_form``: the prefactored unconstrained solve (the floor; ignores the bounds).
 
 "Build" (the per-tick vectors) is included in every figure. Both axes = sagittal +
-lateral solved one after the other, as the controller does.
+lateral solved one after the other, as the controller does. The solvers take turns tick by
+tick (each its own warm start), so a change of the machine's load reaches them alike.
+A last part replays a slip (Δx_c 3 cm beyond e⁺: the hard problem is infeasible, DAQP
+says so and PIQP solves) and counts each path's fallbacks.
 """
 
 from __future__ import annotations
 
 import argparse
-import platform
+import os
 import time
 from collections.abc import Callable
 
@@ -30,15 +40,23 @@ import osqp
 import proxsuite
 import scipy.sparse as sp
 
+from benchmarks.machine import machine_summary
+from benchmarks.peer_active_set import ActiveSetAxisMpc
 from common.config import ModelConfig, MpcConfig
 from reproduction.simulation import WalkSpec, pace_footsteps
 from services.central_mpc.axis_mpc import AxisMpc
 from services.central_mpc.qp import AxisQp, QpData
 from services.central_mpc.zmp_reference import zmp_reference, zmp_reference_at
 
+Tick = tuple[np.ndarray, np.ndarray]
+"""(x0 (6,), zmp_ref (N×2)) of one tick, m (the solver-independent inputs)."""
 
-def record_ticks(mc: ModelConfig, cfg: MpcConfig, axis: str, ticks: int) -> list[tuple]:
-    """(x0, zmp_ref) of a closed-loop walk on ``axis`` (the solver-independent inputs)."""
+QUICK = slice(120, 240)
+"""Ticks of ``--quick``: the pair rides the Δx_c bound on every one (sagittal)."""
+
+
+def record_ticks(mc: ModelConfig, cfg: MpcConfig, axis: str, ticks: int) -> list[Tick]:
+    """(x0, zmp_ref) of a closed-loop walk on ``axis``, solved by PIQP (the reference)."""
     mpc = AxisMpc(mc, cfg, axis, always_qp=True)  # type: ignore[arg-type]
     m, T, N = mpc.model, mc.T, mpc.N
     X = np.array([0.0, 0, 0, m.L, 0, 0])
@@ -58,20 +76,24 @@ def record_ticks(mc: ModelConfig, cfg: MpcConfig, axis: str, ticks: int) -> list
     return out
 
 
-def _timeit(fn: Callable[[np.ndarray, np.ndarray], object], ticks: list[tuple]) -> np.ndarray:
-    fn(*ticks[0])  # setup / first factorization outside the statistics
-    times = np.empty(len(ticks))
-    for i, (x0, ref) in enumerate(ticks):
-        t0 = time.perf_counter()
-        fn(x0, ref)
-        times[i] = time.perf_counter() - t0
-    return times
+def slip_ticks(mc: ModelConfig, cfg: MpcConfig, ticks: int) -> list[Tick]:
+    """A sagittal slip: robot 2 stands 3 cm beyond e⁺ (the hard eq. 20 is infeasible at
+    k+1) and the pair returns inside the bound on the soft problem (PIQP, closed loop)."""
+    mpc = AxisMpc(mc, cfg, "sagittal", always_qp=True)
+    X = np.array([0.0, 0.0, 0.0, mpc.model.L + cfg.e_plus + 0.03, 0.0, 0.0])
+    ref = np.tile(mpc.model.zmp(X), (mpc.N, 1))  # feet stay under the robots
+    out = []
+    for _ in range(ticks):
+        out.append((X.copy(), ref))
+        X = mpc.solve(X, ref).X[1].copy()
+    return out
 
 
 def solvers(mc: ModelConfig, cfg: MpcConfig, axis: str) -> dict[str, Callable]:
     """Per-tick solve functions (build + solve) of each solver for one axis."""
     piqp_qp = AxisQp(AxisMpc(mc, cfg, axis).model, cfg)  # type: ignore[arg-type]
-    screened = AxisMpc(mc, cfg, axis)  # type: ignore[arg-type]
+    ctl = AxisMpc(mc, cfg, axis)  # type: ignore[arg-type]
+    peer = ActiveSetAxisMpc(mc, cfg, axis)  # type: ignore[arg-type]
     closed = AxisMpc(mc, cfg, axis)  # type: ignore[arg-type]
     build = AxisQp(piqp_qp.model, cfg)
     state: dict[str, object] = {}
@@ -132,67 +154,150 @@ def solvers(mc: ModelConfig, cfg: MpcConfig, axis: str) -> dict[str, Callable]:
         return q.results.x  # type: ignore[attr-defined]
 
     return {
-        "piqp": lambda x0, ref: piqp_qp.solve(x0, ref),
-        "controller": lambda x0, ref: screened.solve(x0, ref),
+        "daqp": ctl.solve,
+        "active_set": peer.solve,
+        "piqp": piqp_qp.solve,
         "osqp": osqp_solve,
         "proxqp": prox_solve,
-        "closed_form": lambda x0, ref: closed.unconstrained(x0, ref),
+        "closed_form": closed.unconstrained,
     }
+
+
+def time_interleaved(
+    sv: dict[str, dict[str, Callable]], rec: dict[str, list[Tick]]
+) -> dict[str, dict[str, np.ndarray]]:
+    """Per solver, per axis: wall time of each tick, s. Tick by tick every solver solves
+    both axes in turn (the first tick, the set-ups, outside the statistics)."""
+    names = list(sv["sagittal"])
+    n = len(rec["sagittal"])
+    out = {name: {ax: np.empty(n - 1) for ax in rec} for name in names}
+    for k in range(n):
+        for name in names:
+            for ax in rec:
+                x0, ref = rec[ax][k]
+                t0 = time.perf_counter()
+                sv[ax][name](x0, ref)
+                if k:
+                    out[name][ax][k - 1] = time.perf_counter() - t0
+    return out
+
+
+def _row(name: str, one: np.ndarray, both: np.ndarray) -> str:
+    o, b = one * 1e3, both * 1e3
+    return (
+        f"{name:<15}{np.percentile(o, 50):>12.3f}{np.percentile(o, 99):>10.3f}"
+        f"{np.percentile(b, 50):>12.3f}{np.percentile(b, 99):>10.3f}"
+    )
+
+
+def _agreement(mc: ModelConfig, cfg: MpcConfig, ticks: list[Tick]) -> tuple[float, float]:
+    """Largest difference of DAQP's plan against the active set's (jerks, m/s³) and PIQP's
+    (CoM positions, m) over the ticks (sagittal)."""
+    ctl, peer = AxisMpc(mc, cfg, "sagittal"), ActiveSetAxisMpc(mc, cfg, "sagittal")
+    ref = AxisMpc(mc, cfg, "sagittal", always_qp=True)
+    d_peer = d_ref = 0.0
+    for x0, zr in ticks:
+        a = ctl.solve(x0, zr)
+        d_peer = max(d_peer, float(np.abs(a.u - peer.solve(x0, zr).u).max()))
+        d_ref = max(d_ref, float(np.abs(a.X[:, [0, 3]] - ref.solve(x0, zr).X[:, [0, 3]]).max()))
+    return d_peer, d_ref
+
+
+def _bench_solve_alone(mc: ModelConfig, cfg: MpcConfig, ticks: list[Tick]) -> None:
+    """The constrained solve alone (rows of the closed form in, correction out), DAQP and
+    the active set taking turns on the sagittal ticks where a bound binds, µs."""
+    ctl, peer = AxisMpc(mc, cfg, "sagittal"), ActiveSetAxisMpc(mc, cfg, "sagittal")
+    times: dict[str, list[float]] = {"daqp": [], "active_set": []}
+    for x0, zr in ticks:
+        for name, mpc in (("daqp", ctl), ("active_set", peer)):
+            d = mpc._rows(mpc._closed_form(x0, zr)[1], None)
+            if mpc._feasible(d):
+                continue
+            t0 = time.perf_counter()
+            mpc._constrained(d, mpc._lo, mpc._hi)
+            times[name].append(time.perf_counter() - t0)
+    if not times["daqp"]:
+        return
+    p = {k: np.percentile(np.array(v) * 1e6, [50, 99]) for k, v in times.items()}
+    print(
+        f"constrained solve alone ({len(times['daqp'])} binding ticks, sagittal): daqp p50 "
+        f"{p['daqp'][0]:.1f} us p99 {p['daqp'][1]:.1f} us; active_set p50 "
+        f"{p['active_set'][0]:.1f} us p99 {p['active_set'][1]:.1f} us; ratio p50 "
+        f"{p['active_set'][0] / p['daqp'][0]:.2f}"
+    )
+
+
+def _bench_slip(mc: ModelConfig, cfg: MpcConfig) -> None:
+    """The slip's ticks on the controller's path, DAQP and the active set: paths, times."""
+    ticks = slip_ticks(mc, cfg, 60)
+    for name, mpc in (
+        ("daqp", AxisMpc(mc, cfg, "sagittal")),
+        ("active_set", ActiveSetAxisMpc(mc, cfg, "sagittal")),
+    ):
+        times, paths = np.empty(len(ticks)), {"unconstrained": 0, "constrained": 0}
+        for i, (x0, ref) in enumerate(ticks):
+            t0 = time.perf_counter()
+            sol = mpc.solve(x0, ref)
+            times[i] = time.perf_counter() - t0
+            paths["unconstrained" if sol.status == "solved_unconstrained" else "constrained"] += 1
+        print(
+            f"slip (60 ticks, sagittal) {name:<11} p50 {np.percentile(times, 50) * 1e3:.3f} ms "
+            f"p99 {np.percentile(times, 99) * 1e3:.3f} ms; {paths}; PIQP fallbacks "
+            f"{mpc.fallbacks} {dict(mpc.fallback_reasons)}"
+        )
 
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m benchmarks.bench_mpc", description=__doc__)
-    p.add_argument("--quick", action="store_true", help="fewer ticks (CI smoke run)")
+    p.add_argument("--quick", action="store_true", help="120 constrained ticks (CI smoke run)")
     a = p.parse_args(argv)
-    ticks = 60 if a.quick else 360
+    window = QUICK if a.quick else slice(0, 360)
     mc, cfg = ModelConfig(), MpcConfig()
-    rec = {ax: record_ticks(mc, cfg, ax, ticks) for ax in ("sagittal", "lateral")}
+    rec = {ax: record_ticks(mc, cfg, ax, window.stop)[window] for ax in ("sagittal", "lateral")}
     sv = {ax: solvers(mc, cfg, ax) for ax in rec}
-    results: dict[str, dict[str, np.ndarray]] = {}
-    for name in sv["sagittal"]:
-        one = _timeit(sv["sagittal"][name], rec["sagittal"])
-        lat = _timeit(sv["lateral"][name], rec["lateral"])
-        results[name] = {"one_axis": one, "both_axes": one + lat}
-    cpu = "unknown"
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    cpu = line.split(":", 1)[1].strip()
-                    break
-    except OSError:
-        pass
-    import os
-
-    print(f"machine: nproc={os.cpu_count()} cpu={cpu!r} python={platform.python_version()}")
+    t = time_interleaved(sv, rec)
+    binds = np.array(
+        [AxisMpc(mc, cfg, "sagittal").solve(x0, r).status == "solved" for x0, r in rec["sagittal"]]
+    )[1:]
+    load = ", ".join(f"{v:.1f}" for v in os.getloadavg())
+    print(f"{machine_summary()}; load average {load} (1, 5, 15 min)")
     q = AxisQp(AxisMpc(mc, cfg, "sagittal").model, cfg)
     print(
         f"problem: N = {q.N} (N·T = {cfg.horizon_s} s at {1 / mc.T:.0f} Hz), "
         f"{q._P.shape[0]} variables ({q.n_rows} slacks), {q._A.shape[0]} equalities, "
-        f"{q._G.shape[0]} inequality rows per axis; {ticks} ticks"
+        f"{q._G.shape[0]} inequality rows per axis; condensed: {2 * q.N} jerks, "
+        f"{q.n_rows} rows; ticks {window.start}-{window.stop - 1}, "
+        f"{int(binds.sum())} of {binds.size} timed with a binding bound (sagittal)"
     )
     print(f"{'solver':<15}{'1 axis p50':>12}{'p99':>10}{'2 axes p50':>12}{'p99':>10}  ms")
-    for name, r in results.items():
-        o, b = r["one_axis"] * 1e3, r["both_axes"] * 1e3
-        print(
-            f"{name:<15}{np.percentile(o, 50):>12.3f}{np.percentile(o, 99):>10.3f}"
-            f"{np.percentile(b, 50):>12.3f}{np.percentile(b, 99):>10.3f}"
-        )
-    piqp_b = np.percentile(results["piqp"]["both_axes"], 50)
-    for peer in ("osqp", "proxqp"):
-        ratio = np.percentile(results[peer]["both_axes"], 50) / piqp_b
-        print(f"ratio {peer}/piqp (both axes, p50): {ratio:.2f}")
-    ratio = np.percentile(results["osqp"]["both_axes"], 50) / np.percentile(
-        results["controller"]["both_axes"], 50
+    both = {name: r["sagittal"] + r["lateral"] for name, r in t.items()}
+    for name, r in t.items():
+        print(_row(name, r["sagittal"], both[name]))
+    if binds.any() and not binds.all():
+        print("ticks with a binding bound only:")
+        for name in ("daqp", "active_set", "osqp"):
+            print(_row(name, t[name]["sagittal"][binds], both[name][binds]))
+
+    def pct(name: str, q: float) -> float:
+        return float(np.percentile(both[name][binds] if binds.any() else both[name], q))
+
+    for peer in ("active_set", "osqp", "piqp"):
+        p50, p99 = pct(peer, 50) / pct("daqp", 50), pct(peer, 99) / pct("daqp", 99)
+        print(f"ratio {peer}/daqp (both axes, binding ticks): p50 {p50:.2f}  p99 {p99:.2f}")
+    d_peer, d_ref = _agreement(mc, cfg, rec["sagittal"])
+    print(
+        f"daqp plan against active_set: max |du| {d_peer:.1e} m/s³; "
+        f"against piqp: max |CoM| {d_ref:.1e} m"
     )
-    print(f"ratio osqp/controller (both axes, p50): {ratio:.2f}")
-    ctl = sv["sagittal"]["controller"]
+    _bench_solve_alone(mc, cfg, rec["sagittal"])
+    ctl = AxisMpc(mc, cfg, "sagittal")
     paths: dict[str, int] = {}
     for x0, ref in rec["sagittal"]:
-        st = ctl(x0, ref).status  # type: ignore[attr-defined]
+        st = ctl.solve(x0, ref).status
         paths[st] = paths.get(st, 0) + 1
-    print(f"controller paths (sagittal): {paths}")
-    # mass update cost: a new model (gains + QP values) vs a cached one
+    print(f"controller paths (sagittal): {paths}; PIQP fallbacks {ctl.fallbacks}")
+    _bench_slip(mc, cfg)
+    # mass update cost: a new model (gains, QP values, DAQP set-up) vs a cached one
     mpc = AxisMpc(mc, cfg, "sagittal")
     t0 = time.perf_counter()
     mpc.set_mass(2.0)

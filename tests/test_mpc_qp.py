@@ -101,7 +101,7 @@ def test_piqp_matches_osqp_and_proxqp_with_active_delta_bounds(Q_d):
     )
     assert np.abs(hard.solve(raise_error=True).x - z_prox[:n]).max() <= 1e-6 * scale
 
-    # the controller's condensed active-set solve of the same problem agrees too
+    # the controller's DAQP solve of the condensed problem agrees too
     fast = AxisMpc(ModelConfig(), cfg, "sagittal").solve(x0, ref)
     assert fast.status == "solved" and fast.iterations > 0
     np.testing.assert_allclose(fast.X[1:, [0, 3]], sol.X[1:, [0, 3]], atol=1e-7)
@@ -179,7 +179,7 @@ def test_screened_solve_equals_forced_qp_solve(bound):
     x0, ref = walking_reference(screened.model, screened.N, 0.01, 0.01)
     a = screened.solve(x0, ref)
     b = forced.solve(x0, ref)
-    # ±5 cm: the closed form is feasible; ±5 mm: a bound binds and the active set runs
+    # ±5 cm: the closed form is feasible; ±5 mm: a bound binds and DAQP solves
     assert a.status == ("solved_unconstrained" if bound > 0.01 else "solved")
     # PIQP (eps 1e-9 on the scaled sparse problem) leaves ~1e-7 m/s² in the flat
     # acceleration directions: the applied positions agree to the nanometre, the plan to 1 µm
@@ -195,7 +195,7 @@ def test_screened_solve_equals_forced_qp_solve(bound):
             + MpcConfig().bound_slack_weight * viol.sum()
         )
 
-    assert cost(a) <= cost(b) + 1e-12  # the certified active-set optimum is at least as good
+    assert cost(a) <= cost(b) + 1e-12  # the certified DAQP optimum is at least as good
 
 
 def test_mass_change_rebuilds_model_only_above_threshold():

@@ -219,3 +219,15 @@ def test_a_state_on_another_robots_key_is_rejected(mpc: MpcService) -> None:
     with pytest.raises(Rejected, match="state of robot 2"):
         mpc.on_state(mpc.svc.keys.state(1), state)
     assert mpc._states[1].newest() is None and mpc._states[2].newest() is None
+
+
+def test_ticks_the_daqp_solve_leaves_to_piqp_are_counted_in_the_status(mpc: MpcService) -> None:
+    """Robot 2 read 8 cm farther than L (beyond e⁺ = 5 cm): the first ticks' hard problem
+    needs multipliers above ρ, so PIQP solves them; the status counts each by its reason."""
+    footsteps, alive = _standing_footsteps(), {1: True, 2: True}
+    for tick in range(5, 8):
+        out = mpc.control(tick / 60, tick, _standing(tick - 1, 0.08), footsteps, alive)
+        assert out.commands is not None and out.stop is None
+    counted = {k: v for k, v in mpc.svc.counters.items() if k.startswith("solver_fallback.")}
+    assert counted == {"solver_fallback.multiplier_above_slack_weight": 3}
+    assert mpc.mpc.sagittal.fallbacks == 3

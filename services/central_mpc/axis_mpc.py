@@ -5,11 +5,13 @@ Each tick (the QP is the soft-bounded eqs. 17-20 of :mod:`qp`):
 1. the prefactored unconstrained solution (:mod:`preview`); if it satisfies every row of
    the QP (eq. 20 and the optional ZMP bounds) it *is* the QP's optimum (convex problem,
    all multipliers zero);
-2. otherwise the condensed dual active-set solve of :mod:`active_set` (H⁻¹ and
-   M = G H⁻¹ Gᵀ prefactored per mass, warm-started from the previous tick's active rows),
-   accepted only with a KKT residual below ``active_set.KKT_TOL``;
-3. if that does not certify, PIQP on the sparse QP (status checked:
-   :class:`~services.central_mpc.qp.MpcSolveError` unless solved).
+2. otherwise DAQP on the condensed problem (:mod:`condensed_qp`: one ``daqp.Model`` set up
+   per mass, the bounds updated each tick), accepted only when DAQP reports it optimal and
+   every multiplier is within the slack weight ρ (then it is the soft problem's optimum);
+3. otherwise PIQP on the sparse soft QP (status checked:
+   :class:`~services.central_mpc.qp.MpcSolveError` unless solved). Each such tick is
+   counted in :attr:`AxisMpc.fallbacks` and, by DAQP's reason, in
+   :attr:`AxisMpc.fallback_reasons`.
 
 ``always_qp=True`` goes straight to PIQP (the reference path: benchmarks, tests).
 """
@@ -17,6 +19,7 @@ Each tick (the QP is the soft-bounded eqs. 17-20 of :mod:`qp`):
 from __future__ import annotations
 
 import time
+from collections import Counter
 
 import numpy as np
 import numpy.typing as npt
@@ -24,13 +27,7 @@ import numpy.typing as npt
 from common.arrays import Array
 from common.config import ModelConfig, MpcConfig
 from common.model import Axis, AxisModel, axis_model
-from services.central_mpc.active_set import (
-    CondensedRows,
-    DualSolution,
-    condensed_rows,
-    shifted,
-    solve_dual,
-)
+from services.central_mpc.condensed_qp import CondensedQp, Correction
 from services.central_mpc.preview import PreviewGains, preview_gains
 from services.central_mpc.qp import AxisQp, AxisSolution, horizon_steps
 
@@ -57,12 +54,12 @@ class AxisMpc:
         self.always_qp = always_qp
         self.printed_eq14 = printed_eq14  # comparison variant only (docs/paper-reproduction.md)
         self.N = horizon_steps(mpc_cfg, model_cfg.T)
-        self._cache: dict[float, tuple[AxisModel, PreviewGains, CondensedRows]] = {}
+        self._cache: dict[float, tuple[AxisModel, PreviewGains, CondensedQp]] = {}
         self._cache_size = cache_size
         self.qp = AxisQp(
             axis_model(model_cfg, axis, model_cfg.m0, printed_eq14=printed_eq14), mpc_cfg, self.N
         )
-        self.model, self.gains, self.rows = self._entry(model_cfg.m0)
+        self.model, self.gains, self.condensed = self._entry(model_cfg.m0)
         self.qp.set_model(self.model)
         # bounds of the Δx_c rows (eq. 20), m; the ZMP rows' come with each tick
         N = self.N
@@ -73,20 +70,25 @@ class AxisMpc:
         self._lo = np.full(nr, -np.inf)
         self._hi = np.full(nr, np.inf)
         self._lo[:N], self._hi[:N] = lo_d, hi_d
+        self._lo_d, self._hi_d = lo_d, hi_d
+        self._delta_bounds_valid = bool(lo_d <= hi_d)
+        self._bounds_valid = self._delta_bounds_valid
+        """No lower bound above its upper one (the ZMP rows' checked per tick in :meth:`_rows`)."""
         self._d = np.empty(nr)
-        self._warm: tuple[Array, np.ndarray] | None = None
         self.fallbacks = 0
-        """Ticks the active-set solve did not certify and PIQP solved instead."""
+        """Ticks with a binding row on which DAQP gave no certified optimum and PIQP solved."""
+        self.fallback_reasons: Counter[str] = Counter()
+        """:attr:`fallbacks` by DAQP's reason (``condensed_qp.EXIT_NAMES``, ``ABOVE_RHO``)."""
 
-    def _entry(self, m0: float) -> tuple[AxisModel, PreviewGains, CondensedRows]:
+    def _entry(self, m0: float) -> tuple[AxisModel, PreviewGains, CondensedQp]:
         key = round(float(m0), 9)
         if key not in self._cache:
             if len(self._cache) >= self._cache_size:
                 self._cache.pop(next(iter(self._cache)))
             model = axis_model(self.model_cfg, self.axis, key, printed_eq14=self.printed_eq14)
             gains = preview_gains(model, self.cfg, self.N)
-            rows = condensed_rows(model, gains, self.N, zmp_rows=self.qp.zmp_constraints)
-            self._cache[key] = (model, gains, rows)
+            qp = CondensedQp(model, gains, self.N, zmp_rows=self.qp.zmp_constraints)
+            self._cache[key] = (model, gains, qp)
         return self._cache[key]
 
     @property
@@ -98,9 +100,8 @@ class AxisMpc:
         """Rebuild the model if m0 moved by more than mpc.mass_change_threshold; True if so."""
         if abs(m0 - self.model.m0) <= self.cfg.mass_change_threshold:
             return False
-        self.model, self.gains, self.rows = self._entry(m0)
+        self.model, self.gains, self.condensed = self._entry(m0)
         self.qp.set_model(self.model)
-        self._warm = None
         return True
 
     def unconstrained(self, x0: npt.ArrayLike, zmp_ref: npt.ArrayLike) -> AxisSolution:
@@ -144,7 +145,8 @@ class AxisMpc:
         )
 
     def _rows(self, Xs: Array, zmp_bounds: tuple[Array, Array] | None) -> Array:
-        """Rows d of the QP (Δx_c, then both ZMPs), m, for states X(k+1…k+N); sets ZMP bounds."""
+        """Rows d of the QP (Δx_c, then both ZMPs), m, for states X(k+1…k+N); sets (and
+        checks) the ZMP rows' bounds."""
         N, m = self.N, self.model
         X = Xs.reshape(N, 6)
         d = self._d
@@ -154,10 +156,12 @@ class AxisMpc:
             d[N:] = (X @ m.C.T + m.offset).T.reshape(-1)
             if zmp_bounds is None:
                 self._lo[N:], self._hi[N:] = -np.inf, np.inf
+                self._bounds_valid = self._delta_bounds_valid
             else:
                 lo, hi = (np.asarray(b, dtype=float) for b in zmp_bounds)
                 self._lo[N:] = lo.T.reshape(-1)
                 self._hi[N:] = hi.T.reshape(-1)
+                self._bounds_valid = self._delta_bounds_valid and not np.any(lo > hi)
         return d
 
     def solve(
@@ -173,24 +177,22 @@ class AxisMpc:
         """
         t0 = time.perf_counter()
         x0 = np.asarray(x0, dtype=float)
+        fallback: str | None = None
         if not self.always_qp:
             U, Xs = self._closed_form(x0, zmp_ref)
             d = self._rows(Xs, zmp_bounds)
-            lo, hi = self._lo, self._hi
-            if np.all(d >= lo - FEASIBILITY_TOL) and np.all(d <= hi + FEASIBILITY_TOL):
-                self._warm = None
+            if self._feasible(d):
                 return self._solution(x0, U, Xs, "solved_unconstrained", 0, t0)
-            dual = self._dual(d, lo, hi)
-            if dual is not None:
-                nz = dual.nonzero
-                y = dual.y[nz]
-                U = U - self.rows.W[:, nz] @ y
-                Xs = Xs - self.rows.SW[:, nz] @ y
-                viol = float(max(np.max(lo - dual.d), np.max(dual.d - hi), 0.0))
-                return self._solution(x0, U, Xs, "solved", dual.iterations, t0, viol)
+            corr = self._constrained(d, self._lo, self._hi)
+            if isinstance(corr, Correction):
+                U = U + corr.dU
+                Xs = Xs + corr.dXs
+                # certified: the soft problem's slacks are zero (rows within PRIMAL_TOL)
+                return self._solution(x0, U, Xs, "solved", corr.iterations, t0)
+            fallback = corr
             self.fallbacks += 1
+            self.fallback_reasons[fallback] += 1
         sol = self.qp.solve(x0, zmp_ref, zmp_bounds)
-        self._warm = None
         return AxisSolution(
             X=sol.X,
             u=sol.u,
@@ -200,25 +202,23 @@ class AxisMpc:
             iterations=sol.iterations,
             solve_time_s=time.perf_counter() - t0,
             violation=sol.violation,
+            fallback=fallback,
         )
 
-    def _dual(self, d: Array, lo: Array, hi: Array) -> DualSolution | None:
-        """The active-set solve, warm-started from the previous tick's shifted row modes."""
-        if np.any(lo > hi):
-            return None  # invalid bounds: PIQP's path reports them
-        dual = None
-        if self._warm is not None:
-            y0, modes0 = self._warm
-            dual = solve_dual(
-                self.rows,
-                d,
-                lo,
-                hi,
-                self.qp.cfg.bound_slack_weight,
-                shifted(y0, self.N),
-                shifted(modes0, self.N),
-            )
-        if dual is None:
-            dual = solve_dual(self.rows, d, lo, hi, self.qp.cfg.bound_slack_weight)
-        self._warm = None if dual is None else (dual.y, dual.modes)
-        return dual
+    def _feasible(self, d: Array) -> bool:
+        """Whether rows ``d`` (m) satisfy their bounds within :data:`FEASIBILITY_TOL`."""
+        if self.qp.zmp_constraints:
+            lo, hi = self._lo, self._hi
+            return bool(np.all(d >= lo - FEASIBILITY_TOL) and np.all(d <= hi + FEASIBILITY_TOL))
+        # Δx_c rows only: one bound pair for all (the same comparisons, as two reductions)
+        return bool(
+            d.min() >= self._lo_d - FEASIBILITY_TOL and d.max() <= self._hi_d + FEASIBILITY_TOL
+        )
+
+    def _constrained(self, d: Array, lo: Array, hi: Array) -> Correction | str:
+        """DAQP's certified correction of the closed form for rows ``d`` (m) and bounds
+        ``lo``/``hi`` (m), or the reason it gives none (the caller counts it, PIQP solves)."""
+        if not self._bounds_valid:
+            return "invalid_bounds"  # PIQP's path reports them (MpcSolveError)
+        out = self.condensed.solve(d, lo, hi, self.qp.cfg.bound_slack_weight)
+        return out if isinstance(out, Correction) else out.reason

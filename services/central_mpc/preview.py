@@ -64,7 +64,7 @@ class PreviewGains:
     H: Array
     """2N×2N Hessian of the condensed problem (½ U^T H U + g^T U)."""
     H_inv: Array
-    """H⁻¹ (once per model): the constrained solve of :mod:`active_set` reuses it."""
+    """H⁻¹ (once per model): :mod:`condensed_qp` maps its multipliers to states with it."""
     S_x: Array
     """6N×6 state prediction from X(k)."""
     S_u: Array

@@ -25,8 +25,8 @@ Every entry of the KKT matrix is then within a few decades of 1, the matrix is b
 and its sparsity pattern never changes: one PIQP solver is set up once and each tick only
 ``update``s the vectors (x0 → b, reference → c, bounds → h); a mass change updates P's
 values (same pattern). Every solve's status is checked: anything but solved raises
-:class:`MpcSolveError`. This is the reference (and fallback) of the fast condensed solve
-of :mod:`services.central_mpc.active_set`.
+:class:`MpcSolveError`. This is the reference (and fallback) of the controller's DAQP
+solve of the condensed problem (:mod:`services.central_mpc.condensed_qp`).
 """
 
 from __future__ import annotations
@@ -94,6 +94,9 @@ class AxisSolution:
     """Wall time of the vector update and the solve, s."""
     violation: float = 0.0
     """Largest bound violation of the plan (the largest slack σ), m; 0 when eq. 20 holds."""
+    fallback: str | None = None
+    """Why the controller's DAQP solve gave no certified optimum and PIQP solved this tick
+    (:attr:`services.central_mpc.axis_mpc.AxisMpc.fallback_reasons`); None otherwise."""
 
 
 def horizon_steps(cfg: MpcConfig, T: float) -> int:

@@ -23,7 +23,9 @@ The safety policy â€” stand, user hold, fault hold, take-over after a restart â€
 (:mod:`common.loop`) runs. A fault hold's reason goes to ``<root>/central_mpc/error`` once
 per episode, as a rejection of the culprit robot's state key (of the plan key for a solver
 failure); a user stop (``cmd/stop``, which the MPC reads only through the agents' states) is
-logged, as no error.
+logged, as no error. An axis solve that DAQP leaves to PIQP
+(:class:`~services.central_mpc.axis_mpc.AxisMpc`) counts in the status as
+``solver_fallback.<reason>``.
 """
 
 from __future__ import annotations
@@ -234,6 +236,9 @@ class MpcService:
         if out.plan is not None:
             self.plan_pub.put(out.plan.to_message(self.plan_pub.header(stamp, tick)))
             self.svc.counters["solves"] += 1
+            for axis in (out.plan.sagittal, out.plan.lateral):
+                if axis is not None and axis.fallback is not None:  # DAQP refused, PIQP solved
+                    self.svc.counters[f"solver_fallback.{axis.fallback}"] += 1
         if out.stop is not None and out.commands is not None:
             self.svc.counters["safe_stop_ticks"] += 1
         if out.report is not None:

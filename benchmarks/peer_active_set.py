@@ -1,8 +1,14 @@
-"""Fast solve of the soft-bounded horizon QP (eqs. 17-20) on the condensed problem.
+"""Peer of the MPC benchmark: a hand-written dual active-set solve of the condensed QP.
 
-The condensed problem of :mod:`preview` (½ Uᵀ H U + gᵀ U, H prefactored once per model,
-U = stacked jerks) with the soft rows of :mod:`qp` — d = G U + f (Δx_c, eq. 20, and the
-optional ZMPs, m), penalty ρ Σ dist(d_i, [lo_i, hi_i]) — has the dual
+Not used by the controller (which solves its constrained ticks with DAQP,
+:mod:`services.central_mpc.condensed_qp`); ``tandem bench mpc`` times it against DAQP and
+OSQP on the same ticks. :class:`ActiveSetAxisMpc` is the controller's :class:`AxisMpc` with
+this solve in place of DAQP's.
+
+The condensed problem of :mod:`services.central_mpc.preview` (½ Uᵀ H U + gᵀ U, eq. 18, H
+prefactored once per model, U = stacked jerks) with the soft rows of
+:mod:`services.central_mpc.qp` — d = G U + f (Δx_c, eq. 20, and the optional ZMPs, m),
+penalty ρ Σ dist(d_i, [lo_i, hi_i]) — has the dual
 
     min_y  ½ yᵀ M y − yᵀ d_unc + Σ_i σ_i(y_i),   −ρ ≤ y ≤ ρ,   M = G H⁻¹ Gᵀ
 
@@ -10,12 +16,11 @@ optional ZMPs, m), penalty ρ Σ dist(d_i, [lo_i, hi_i]) — has the dual
 and the primal is recovered as U = U_unc − H⁻¹ Gᵀ y, d = d_unc − M y. The soft bound is the
 box |y| ≤ ρ on the multipliers: always feasible.
 
-Per tick only a few rows are active (1-3 in the walks: the torsos ride the ±5 cm bound),
-so a primal active-set method on this box-constrained dual (rows added / dropped one at a
+A primal active-set method on this box-constrained dual (rows added / dropped one at a
 time, as in Goldfarb-Idnani) needs a few |F|×|F| solves, |F| = rows held at a bound.
 Warm start: the previous tick's multipliers and row modes shifted by one sample (receding
-horizon). The result is *certified*: it is returned only if the KKT residual is below
-:data:`KKT_TOL`; otherwise the caller falls back to PIQP.
+horizon). A result is returned only if the KKT residual is below :data:`KKT_TOL`;
+otherwise the caller falls back to PIQP.
 """
 
 from __future__ import annotations
@@ -24,10 +29,15 @@ from dataclasses import dataclass
 from typing import TypeVar
 
 import numpy as np
+import numpy.typing as npt
 
 from common.arrays import Array, IndexArray, Int8Array
-from common.model import DELTA_ROW, AxisModel
+from common.config import ModelConfig, MpcConfig
+from common.model import DELTA_ROW, Axis, AxisModel
+from services.central_mpc.axis_mpc import AxisMpc
+from services.central_mpc.condensed_qp import Correction
 from services.central_mpc.preview import PreviewGains
+from services.central_mpc.qp import AxisSolution
 
 KKT_TOL = 1e-9
 """Accepted KKT residual, m (bound rows): the closed form's feasibility tolerance."""
@@ -191,3 +201,67 @@ def shifted(values: Samples, N: int) -> Samples:
     out = values.reshape(-1, N).copy()
     out[:, :-1] = out[:, 1:]
     return out.reshape(-1)
+
+
+class ActiveSetAxisMpc(AxisMpc):
+    """:class:`AxisMpc` with :func:`solve_dual` (warm-started, certified) as its
+    constrained solve instead of DAQP: the controller's path before DAQP, for the benchmark."""
+
+    def __init__(self, model_cfg: ModelConfig, mpc_cfg: MpcConfig, axis: Axis) -> None:
+        super().__init__(model_cfg, mpc_cfg, axis)
+        self._rows_of: dict[float, CondensedRows] = {}
+        self._warm: tuple[Array, Int8Array] | None = None
+        self._bound = False
+
+    def solve(
+        self,
+        x0: npt.ArrayLike,
+        zmp_ref: npt.ArrayLike,
+        zmp_bounds: tuple[Array, Array] | None = None,
+    ) -> AxisSolution:
+        """:meth:`AxisMpc.solve`; a tick with no binding row drops the warm start."""
+        self._bound = False
+        sol = super().solve(x0, zmp_ref, zmp_bounds)
+        if not self._bound:
+            self._warm = None
+        return sol
+
+    @property
+    def rows(self) -> CondensedRows:
+        """The condensed rows of the current model (computed once per mass)."""
+        key = self.model.m0
+        if key not in self._rows_of:
+            self._rows_of[key] = condensed_rows(
+                self.model, self.gains, self.N, zmp_rows=self.qp.zmp_constraints
+            )
+        return self._rows_of[key]
+
+    def set_mass(self, m0: float) -> bool:
+        changed = super().set_mass(m0)
+        if changed:
+            self._warm = None
+        return changed
+
+    def _constrained(self, d: Array, lo: Array, hi: Array) -> Correction | str:
+        self._bound = True
+        if np.any(lo > hi):
+            self._warm = None
+            return "invalid_bounds"
+        rows, rho = self.rows, self.qp.cfg.bound_slack_weight
+        dual = None
+        if self._warm is not None:
+            y0, modes0 = self._warm
+            dual = solve_dual(rows, d, lo, hi, rho, shifted(y0, self.N), shifted(modes0, self.N))
+        if dual is None:
+            dual = solve_dual(rows, d, lo, hi, rho)
+        self._warm = None if dual is None else (dual.y, dual.modes)
+        if dual is None:
+            return "not_certified"
+        nz = dual.nonzero
+        y = dual.y[nz]
+        return Correction(
+            dU=-(rows.W[:, nz] @ y),
+            dXs=-(rows.SW[:, nz] @ y),
+            multipliers=dual.y,
+            iterations=dual.iterations,
+        )
