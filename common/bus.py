@@ -33,7 +33,11 @@ from common.keys import Keys, root_from_env
 
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 CONGESTION = zenoh.CongestionControl.DROP
-"""Every publisher's congestion policy: a full queue towards one receiver drops for it."""
+"""The congestion policy of the control loop's publishers: a full queue towards one receiver
+drops for it."""
+CONGESTION_LATCHED = zenoh.CongestionControl.BLOCK
+"""The congestion policy of a rare message whose receivers keep it as their state (the
+planner's plan): its loss would stall a run, and a wait on a slow receiver holds up no tick."""
 M = TypeVar("M", bound=m.Message)
 
 MAX_PAYLOAD_BYTES = 1_000_000
@@ -196,15 +200,19 @@ class Bus:
 
     # -- publish -----------------------------------------------------------------------------
 
-    def publisher(self, key: str, kind: type[M]) -> TypedPublisher[M]:
+    def publisher(self, key: str, kind: type[M], *, latched: bool = False) -> TypedPublisher[M]:
         """A numbering publisher on ``key`` that drops rather than blocks under congestion.
 
         Delivery is reliable (TCP, no drop on a healthy link); only a receiver whose queue is
         full (a stalled or slow recorder) misses messages, and it sees the gaps. A publisher
-        never waits for the slowest receiver: docs/architecture.md, "The bus layer".
+        never waits for the slowest receiver: docs/architecture.md, "The bus layer". A
+        ``latched`` publisher (:data:`CONGESTION_LATCHED`) blocks instead: a large, rare
+        message the receivers keep, such as a plan, is fragmented, and a fragment dropped on
+        a busy machine loses all of it.
         """
         del kind  # the type documents intent; encoding is by the message itself
-        pub = self.session.declare_publisher(key, congestion_control=CONGESTION)
+        policy = CONGESTION_LATCHED if latched else CONGESTION
+        pub = self.session.declare_publisher(key, congestion_control=policy)
         typed: TypedPublisher[M] = TypedPublisher(pub, self.sender)
         self._declared.append(pub)
         return typed

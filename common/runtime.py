@@ -150,8 +150,9 @@ class Service:
 
     # -- publish / subscribe -----------------------------------------------------------------
 
-    def publisher(self, key: str, kind: type[M]) -> TypedPublisher[M]:
-        return self.bus.publisher(key, kind)
+    def publisher(self, key: str, kind: type[M], *, latched: bool = False) -> TypedPublisher[M]:
+        """See :meth:`common.bus.Bus.publisher`."""
+        return self.bus.publisher(key, kind, latched=latched)
 
     def subscribe(
         self, key: str, kind: type[M], handler: Callable[[str, M], None], *, direct: bool = True

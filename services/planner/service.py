@@ -53,8 +53,10 @@ class PlannerService:
         self._clock = (0.0, 0)
         self._lock = threading.Lock()
         keys = svc.keys
-        self.path_pub = svc.publisher(keys.planner_path, m.Path)
-        self.steps_pub = svc.publisher(keys.planner_footsteps, m.PlannerFootsteps)
+        # The plan is what the agents walk until the next one: latched (it blocks rather
+        # than drops under congestion, common.bus.CONGESTION_LATCHED).
+        self.path_pub = svc.publisher(keys.planner_path, m.Path, latched=True)
+        self.steps_pub = svc.publisher(keys.planner_footsteps, m.PlannerFootsteps, latched=True)
         svc.subscribe(keys.goal, m.Goal, self.on_goal, direct=False)  # planning takes a while
         svc.subscribe(keys.clock, m.Clock, self.on_clock)
         for robot in (1, 2):
