@@ -12,6 +12,12 @@
 # on http://127.0.0.1:9090 (gRPC 9876). `docker-compose down` stops everything with SIGTERM;
 # the recorder finishes its file. See docs/docker.md.
 #
+# Restarts match `tandem up`'s policy: the router, the recorder and the planner restart when
+# they fail (on-failure, at most 5 times, Docker's own back-off doubling from 100 ms); the
+# simulator, the MPC and the agents do not (restart: "no"); add `restart: on-failure:5` to one
+# of them to restart it too. Docker cannot exclude an exit status: a service that refuses to
+# start because its name is alive on the router (exit 3) is retried up to the limit.
+#
 # Environment (all optional): TANDEM_SCENARIO (path inside the image, default
 # scenarios/default.toml), TANDEM_ROOT (key root), TANDEM_RUNS_DIR, TANDEM_WEB_PORT,
 # TANDEM_GRPC_PORT (host ports of the viewer), TANDEM_RECORDER_USER (uid:gid owning the MCAP).
@@ -36,6 +42,7 @@ services:
   router:
     <<: *tandem
     command: ["python", "-m", "common.router", "--listen", "tcp/0.0.0.0:7447"]
+    restart: on-failure:5
     ports:
       - "127.0.0.1:7447:7447"
     healthcheck:
@@ -62,6 +69,7 @@ services:
       - --web-port
       - "9090"
     user: ${TANDEM_RECORDER_USER:-0:0}
+    restart: on-failure:5
     volumes:
       - ${TANDEM_RUNS_DIR:-./runs}:/app/runs
     ports:
@@ -75,26 +83,31 @@ services:
   planner:
     <<: *tandem
     command: ["python", "-m", "services.planner", "--scenario", "${TANDEM_SCENARIO:-scenarios/default.toml}"]
+    restart: on-failure:5
     depends_on: *after-router
 
   central_mpc:
     <<: *tandem
     command: ["python", "-m", "services.central_mpc", "--scenario", "${TANDEM_SCENARIO:-scenarios/default.toml}"]
+    restart: "no"
     depends_on: *after-router
 
   robot_agent_1:
     <<: *tandem
     command: ["python", "-m", "services.robot_agent", "--robot", "1", "--scenario", "${TANDEM_SCENARIO:-scenarios/default.toml}"]
+    restart: "no"
     depends_on: *after-router
 
   robot_agent_2:
     <<: *tandem
     command: ["python", "-m", "services.robot_agent", "--robot", "2", "--scenario", "${TANDEM_SCENARIO:-scenarios/default.toml}"]
+    restart: "no"
     depends_on: *after-router
 
   simulator:
     <<: *tandem
     # Lockstep; starts once the MPC and both agents are alive, then waits for a goal.
+    restart: "no"
     command: ["python", "-m", "services.simulator", "--scenario", "${TANDEM_SCENARIO:-scenarios/default.toml}"]
     depends_on:
       router:

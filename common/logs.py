@@ -1,10 +1,16 @@
 """Structured logs: one logfmt line per event on stderr (``t=… level=… service=… msg=… k=v``).
 
 Readable by a person in ``tandem up``'s prefixed output and parseable by a machine.
+
+With ``TANDEM_LOG_FILE`` set (``tandem up`` sets it to ``<out>/<run>.log``), every line is
+also appended to that file by the process itself, one ``write`` per line on an ``O_APPEND``
+descriptor: the lines of every process of a run interleave whole, and a service's last
+lines are on disk even when whoever reads its stderr (the launcher) is gone.
 """
 
 from __future__ import annotations
 
+import os
 import sys
 import threading
 import time
@@ -15,6 +21,25 @@ _LOCK = threading.RLock()
 between two bytecodes, possibly while that thread is inside :meth:`Logger.log`, and a handler
 that logs must not wait for a lock its own thread holds."""
 _LEVELS = {"debug": 10, "info": 20, "warning": 30, "error": 40}
+LOG_FILE_ENV = "TANDEM_LOG_FILE"
+_file_fd: int | None = None
+_file_path = ""
+
+
+def to_file(line: str) -> None:
+    """Append ``line`` (no newline) to ``$TANDEM_LOG_FILE`` if set; never raises, takes no
+    lock (the stop watchdog calls it when the log lock may be what holds the process)."""
+    global _file_fd, _file_path
+    path = os.environ.get(LOG_FILE_ENV, "")
+    if not path:
+        return
+    try:
+        if _file_fd is None or path != _file_path:
+            _file_fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+            _file_path = path
+        os.write(_file_fd, (line + "\n").encode())
+    except OSError:
+        pass
 
 
 def _quote(value: object) -> str:
@@ -48,6 +73,7 @@ class Logger:
             return
         line = self.format(level, msg, **fields)
         with _LOCK:
+            to_file(line)
             stream = self._stream or sys.stderr
             try:
                 stream.write(line + "\n")

@@ -49,6 +49,19 @@ M = TypeVar("M", bound=m.Message)
 
 BACKGROUND_NICENESS = 10
 """Niceness a background service adds to its own (Linux: every thread it creates later)."""
+EXIT_NAME_IN_USE = 3
+"""Exit status of a service that refused to start: its name's token is alive elsewhere."""
+NAME_RELEASE_S = 3.0
+"""Wall seconds a starting service waits for a token of its name to vanish (a killed
+predecessor's, until the router notices) before it refuses to start."""
+
+
+class NameInUse(SystemExit):
+    """Another process holds this service's liveliness token: two of one name would mix
+    their messages, so this one does not start (exit :data:`EXIT_NAME_IN_USE`)."""
+
+    def __init__(self) -> None:
+        super().__init__(EXIT_NAME_IN_USE)
 
 
 class Service:
@@ -94,7 +107,12 @@ class Service:
     # -- lifecycle ---------------------------------------------------------------------------
 
     def start(self) -> None:
-        """Declare liveliness, status and params; install signal handlers (main thread only)."""
+        """Declare liveliness, status and params; install signal handlers (main thread only).
+
+        Raises :class:`NameInUse` (after logging why) if ``<root>/alive/<name>`` is still
+        declared by another process :data:`NAME_RELEASE_S` after the first look.
+        """
+        self._refuse_if_taken()
         # Handlers first: once the token is up, anyone may ask us to stop.
         if threading.current_thread() is threading.main_thread():
             self._signals.install()
@@ -104,6 +122,25 @@ class Service:
         self.bus.declare_token(self.keys.alive(self.name))
         self.state = "running"
         self.log.info("service up", root=self.keys.root, connect=",".join(self.bus.config.connect))
+
+    def _refuse_if_taken(self) -> None:
+        key = self.keys.alive(self.name)
+        deadline = time.monotonic() + NAME_RELEASE_S
+        while self.bus.alive(key, timeout=2.0):
+            if time.monotonic() >= deadline:
+                self.log.error(
+                    "refusing to start: a service of this name is alive on this router and key"
+                    " root (another run?); stop it, or use another --port / TANDEM_ROOT",
+                    token=key,
+                    connect=",".join(self.bus.config.connect),
+                )
+                raise NameInUse()
+            time.sleep(0.2)
+
+    def reachable(self) -> bool:
+        """Whether the session reaches a router or a peer now (a client: its router)."""
+        info = self.bus.session.info
+        return bool(list(info.routers_zid())) or bool(list(info.peers_zid()))
 
     @property
     def running(self) -> bool:

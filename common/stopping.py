@@ -23,7 +23,7 @@ import threading
 from collections.abc import Callable
 from typing import Any
 
-from common.logs import Logger
+from common.logs import Logger, to_file
 
 STOP_DEADLINE_S = 20.0
 """Seconds from SIGINT/SIGTERM to a forced exit; below the launcher's 30 s wait per child."""
@@ -106,6 +106,7 @@ class StopSignals:
             threads=",".join(t.name for t in threading.enumerate()),
         )
         # Straight to fd 2: the log lock or stderr's buffer may be what holds the process.
+        to_file(line)
         with contextlib.suppress(OSError):
             os.write(2, (line + "\n").encode())
             faulthandler.dump_traceback(all_threads=True)

@@ -40,9 +40,15 @@ class Launched:
     """
 
     def __init__(
-        self, tmp: Path, args: list[str], prefix: str = "t", *, sigint_ignored: bool = False
+        self,
+        tmp: Path,
+        args: list[str],
+        prefix: str = "t",
+        *,
+        sigint_ignored: bool = False,
+        endpoint: str | None = None,
     ) -> None:
-        self.endpoint = f"tcp/127.0.0.1:{free_port()}"
+        self.endpoint = endpoint or f"tcp/127.0.0.1:{free_port()}"
         self.root = f"{prefix}{uuid.uuid4().hex[:6]}"
         self.log_path = tmp / "up.log"
         self.out = tmp / "runs"
@@ -140,9 +146,10 @@ class Launched:
         return Path(found.group(1))
 
     def pid_of(self, service: str) -> int:
-        found = re.search(rf"{re.escape(service)} is up \(pid (\d+)\)", self.log())
+        """The pid of ``service`` as last started (its start or its latest restart)."""
+        found = re.findall(rf"{re.escape(service)} (?:is up|restarted) \(pid (\d+)", self.log())
         assert found, self.log()[-3000:]
-        return int(found.group(1))
+        return int(found[-1])
 
 
 def arm_range(scenario: cfg.Scenario) -> tuple[float, float]:

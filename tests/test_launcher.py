@@ -45,7 +45,7 @@ def test_no_service_outlives_a_killed_launcher_and_the_record_is_whole(tmp_path:
             what="the first ticks",
         )
         pids = [int(p) for p in re.findall(r" is up \(pid (\d+)\)", run.log())]
-        assert len(pids) == 6, run.log()[-3000:]
+        assert len(pids) == 7, run.log()[-3000:]
         run.proc.kill()
         run.proc.wait(10)
         port = int(run.endpoint.rsplit(":", 1)[1])

@@ -4,11 +4,15 @@ Each service runs in its own session (Ctrl-C at the terminal reaches the launche
 then stops the services in order) and dies with the launcher: the kernel sends it SIGTERM when
 the launcher exits, even by SIGKILL (``prctl(PR_SET_PDEATHSIG)``), and each service stops on
 SIGTERM as on Ctrl-C.
+
+:func:`stop_stage` stops a group at once: each member gets the signal together and the
+group waits on one shared deadline, so stragglers never add their waits up.
 """
 
 from __future__ import annotations
 
 import collections
+import contextlib
 import ctypes
 import functools
 import os
@@ -16,8 +20,13 @@ import signal
 import subprocess
 import sys
 import threading
-from collections.abc import Callable
+import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
+
+from common.logs import Logger
+from services.launcher.restarts import RestartPolicy
 
 COLOURS = {
     "router": "37",
@@ -47,9 +56,13 @@ def _stop_with(launcher_pid: int) -> None:
 class Console:
     """Prefixed, coloured lines from every process (colour only on a terminal)."""
 
-    def __init__(self) -> None:
+    def __init__(self, log_file: Path | None = None) -> None:
         self.colour = sys.stdout.isatty() and os.environ.get("NO_COLOR") is None
         self._lock = threading.Lock()
+        self._file = Logger("launcher", stream=_Discard()) if log_file else None
+        self._fd = (
+            os.open(log_file, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644) if log_file else -1
+        )
 
     def line(self, name: str, text: str) -> None:
         prefix = f"[{name.ljust(WIDTH)}]"
@@ -58,6 +71,23 @@ class Console:
         with self._lock:
             print(f"{prefix} {text}", flush=True)
 
+    def own(self, text: str) -> None:
+        """A line of the launcher's own: on the console and in the run's log file."""
+        self.line("launcher", text)
+        if self._file is not None:
+            with contextlib.suppress(OSError):
+                os.write(self._fd, (self._file.format("info", text) + "\n").encode())
+
+
+class _Discard:
+    """A stream that drops what it gets (the console's logger only formats)."""
+
+    def write(self, _text: str) -> None:
+        pass
+
+    def flush(self) -> None:
+        pass
+
 
 @dataclass
 class Child:
@@ -65,10 +95,15 @@ class Child:
 
     name: str
     argv: list[str]
+    policy: RestartPolicy = field(default_factory=lambda: RestartPolicy(restart=False))
     popen: subprocess.Popen | None = None
     tail: collections.deque[str] = field(default_factory=lambda: collections.deque(maxlen=30))
     stopping: bool = False
     """Asked to stop: its exit is no failure."""
+    restarts: int = 0
+    """Times it was started again after dying."""
+    restart_at: float | None = None
+    """``time.monotonic()`` at which it is started again (None: no restart due)."""
 
     def start(self, env: dict[str, str], on_line: Callable[[Child, str], None]) -> None:
         """Start the process; a daemon thread passes each line it prints to ``on_line``."""
@@ -92,8 +127,16 @@ class Child:
             on_line(self, text)
 
     def died(self) -> bool:
-        """It exited without being asked to."""
-        return self.popen is not None and self.popen.poll() is not None and not self.stopping
+        """It exited without being asked to (and no restart of it is pending)."""
+        return (
+            self.popen is not None
+            and self.popen.poll() is not None
+            and not self.stopping
+            and self.restart_at is None
+        )
+
+    def running(self) -> bool:
+        return self.popen is not None and self.popen.poll() is None
 
     def signal(self, sig: int) -> None:
         """Send ``sig`` if it still runs; from now on its exit is expected."""
@@ -101,16 +144,30 @@ class Child:
         if self.popen is not None and self.popen.poll() is None:
             self.popen.send_signal(sig)
 
-    def wait(self, timeout: float, say: Callable[[str], None]) -> None:
-        """Wait up to ``timeout`` s for it to exit, then SIGKILL it (saying so)."""
-        if self.popen is None:
-            return
-        try:
-            self.popen.wait(timeout)
-        except subprocess.TimeoutExpired:
-            say(f"{self.name} did not stop in {timeout:.0f} s: killing it")
+    def kill(self, say: Callable[[str], None], why: str) -> None:
+        """SIGKILL it if it still runs, saying ``why``."""
+        if self.running():
+            assert self.popen is not None
+            say(f"{self.name} {why}: killing it")
             self.popen.kill()
             self.popen.wait()
+
+
+def stop_stage(
+    stage: Sequence[Child], wait_s: float, deadline: float, say: Callable[[str], None]
+) -> None:
+    """SIGINT to every child of ``stage`` at once, then wait for all of them together, up to
+    ``wait_s`` wall seconds and never past ``deadline`` (``time.monotonic()``); the ones
+    still running then are SIGKILLed only at ``deadline``, so they keep stopping while later
+    stages do."""
+    for child in stage:
+        child.signal(signal.SIGINT)
+    end = min(time.monotonic() + wait_s, deadline)
+    while any(child.running() for child in stage) and time.monotonic() < end:
+        time.sleep(0.05)
+    if time.monotonic() >= deadline:
+        for child in stage:
+            child.kill(say, "did not stop in time")
 
 
 class ChildDied(RuntimeError):

@@ -1,7 +1,7 @@
 """``tandem up``: the whole deployment as separate OS processes on one machine.
 
     tandem up [--scenario FILE] [--lockstep|--realtime] [--rerun spawn|serve|save|none]
-              [--goal X,Y,YAW] [--exit-on-goal] [--timeout S]
+              [--goal X,Y,YAW] [--exit-on-goal] [--timeout S] [--restart [NAME ...]]
 
 Starts the router, the recorder, the planner, the MPC, both agents and the simulator, each
 its own process reaching the others only through the router; waits until each one's
@@ -10,11 +10,24 @@ sends the goal (``--goal``, else the scenario's); stops everything cleanly on Ct
 when the goal is reached with ``--exit-on-goal``, or after ``--timeout`` wall seconds).
 
 No service outlives the launcher: if it is killed (even by SIGKILL), Linux sends each
-service SIGTERM, and each stops as on Ctrl-C.
+service SIGTERM, and each stops as on Ctrl-C. Every process also appends its log lines to
+the run's log file ``<out>/run-YYYYmmdd-HHMMSS.log`` itself (``TANDEM_LOG_FILE``), so they
+survive a dead launcher.
 
-If a service dies, the launcher says which one with its last log lines, lets the others
-run their safe stop for a moment, stops them (the recorder finishes its file) and exits 1.
-At the end it prints the run's summary from the MCAP (:mod:`services.recorder.analysis`).
+Isolation: a router port already in use is refused before anything starts, and a service
+whose name is alive on the router refuses to start (:class:`common.runtime.NameInUse`).
+
+Supervision (:mod:`services.launcher.restarts`, :mod:`services.launcher.supervision`): the
+router, the planner and the recorder are started again when they die, after a back-off, up
+to ``--max-restarts`` times each; the others too if ``--restart`` names them. Otherwise,
+if a service dies, the launcher says which one with its last log lines, lets the others run
+their safe stop for a moment, stops them (the recorder finishes its file) and exits 1. The
+restarts are in the progress line and the summary. At the end it prints
+the run's summary from the MCAP (:mod:`services.recorder.analysis`).
+
+The stop (Ctrl-C, SIGTERM, the goal, the timeout or a death) signals a stage's services at
+once and waits on one deadline, ``STOP_BUDGET_S`` after the first signal, then kills
+what is left; a second Ctrl-C kills at once.
 
 Exit status: 0 goal reached (or stopped by the user), 1 a service died or failed to start,
 2 the timeout passed before the goal was reached.
@@ -23,7 +36,6 @@ Exit status: 0 goal reached (or stopped by the user), 1 a service died or failed
 from __future__ import annotations
 
 import argparse
-import functools
 import math
 import os
 import re
@@ -36,9 +48,26 @@ from common import config as cfg
 from common import messages as m
 from common.bus import Bus, BusConfig
 from common.geometry import wrap_angle
+from common.logs import LOG_FILE_ENV
 from common.net import port_open
 from services.launcher.children import Child, ChildDied, Console
+from services.launcher.restarts import policies
+from services.launcher.supervision import restart_due, stop_all
 from services.recorder.analysis import analyse
+
+
+def run_log_path(out: Path) -> Path:
+    """A new ``<out>/run-YYYYmmdd-HHMMSS[-n].log``, created empty (never an old run's)."""
+    out.mkdir(parents=True, exist_ok=True)
+    stem = time.strftime("run-%Y%m%d-%H%M%S")
+    for n in range(1000):
+        path = out / (f"{stem}.log" if n == 0 else f"{stem}-{n}.log")
+        try:
+            path.open("x").close()
+        except FileExistsError:
+            continue
+        return path
+    raise SystemExit(f"tandem up: no free log file name in {out}")
 
 
 class Deployment:
@@ -47,7 +76,8 @@ class Deployment:
     def __init__(self, args: argparse.Namespace, scenario_path: Path) -> None:
         self.args = args
         self.scenario = cfg.load_scenario(scenario_path)
-        self.console = Console()
+        self.log_path = run_log_path(args.out)
+        self.console = Console(self.log_path)
         self.endpoint = args.endpoint or f"tcp/127.0.0.1:{args.port}"
         self.root = args.root or os.environ.get("TANDEM_ROOT", "tandem")
         self.env = {
@@ -55,6 +85,7 @@ class Deployment:
             "TANDEM_ZENOH_CONNECT": self.endpoint,
             "TANDEM_ROOT": self.root,
             "PYTHONUNBUFFERED": "1",
+            LOG_FILE_ENV: str(self.log_path.resolve()),
         }
         self.goal = self._goal()
         py = [sys.executable, "-m"]
@@ -79,7 +110,11 @@ class Deployment:
                 ],
             ),
         ]
-        self.mcap: Path | None = None
+        policy = policies([c.name for c in self.children], args.restart, args.max_restarts)
+        for child in self.children:
+            child.policy = policy[child.name]
+        self.mcaps: list[Path] = []
+        """Every MCAP the recorder opened, in order (a restarted recorder opens a new one)."""
         self.dead: Child | None = None
         self._goal_reached_at: float | None = None
 
@@ -102,11 +137,16 @@ class Deployment:
     def start(self, child: Child) -> None:
         child.start(self.env, self._on_line)
 
+    @property
+    def mcap(self) -> Path | None:
+        """The recorder's latest MCAP (None before it opened one)."""
+        return self.mcaps[-1] if self.mcaps else None
+
     def _on_line(self, child: Child, text: str) -> None:
-        if self.mcap is None and child.name == "recorder":
+        if child.name == "recorder":
             found = re.search(r"msg=recording file=(\S+)", text)
             if found:
-                self.mcap = Path(found.group(1))
+                self.mcaps.append(Path(found.group(1)))
         if not self.args.quiet or "level=warning" in text or "level=error" in text:
             self.console.line(child.name, text)
 
@@ -121,34 +161,38 @@ class Deployment:
         raise RuntimeError(f"router did not listen on {self.endpoint}")
 
     def _check_children(self) -> None:
-        for child in self.children:
-            if child.died():
-                self.dead = child
-                raise ChildDied(child)
+        try:
+            restart_due(self.children, self.start, self.console.own)
+        except ChildDied as died:
+            self.dead = died.child
+            raise
+
+    def restarts(self) -> str:
+        """``name=n`` for each service restarted so far ("" if none)."""
+        return " ".join(f"{c.name}={c.restarts}" for c in self.children if c.restarts)
 
     def stop_all(self) -> None:
-        """SIGINT in stages, waiting for each; SIGKILL stragglers.
-
-        The simulator first (no more ticks, so nobody mistakes the others' exit for a
-        fault), then the controllers and the planner, then the recorder (it has seen
-        everything), the router last.
-        """
-        simulator, router, recorder = self.children[-1], self.children[0], self.children[1]
-        stages = [[simulator], self.children[2:-1], [recorder], [router]]
-        say = functools.partial(self.console.line, "launcher")
-        for stage in stages:
-            for child in stage:
-                child.signal(signal.SIGINT)
-            for child in stage:
-                child.wait(30.0, say)
+        """The staged, bounded stop (:func:`services.launcher.supervision.stop_all`)."""
+        stop_all(self.children, self.console.own)
 
     # -- the run -----------------------------------------------------------------------------
 
     def up(self) -> int:
-        say = lambda text: self.console.line("launcher", text)  # noqa: E731
+        say = self.console.own
+        host, port = self.endpoint.split("/", 1)[1].rsplit(":", 1)
+        if port_open(int(port), host):
+            raise PortInUse(
+                f"{self.endpoint} is in use (another deployment's router?): refusing to start;"
+                " stop it or choose another --port"
+            )
+        say(f"run log: {self.log_path}")
         self.start(self.children[0])
         self._wait_port(15.0)
-        say(f"router up at {self.endpoint}, key root {self.root!r}")
+        assert self.children[0].popen is not None
+        say(
+            f"router is up (pid {self.children[0].popen.pid}) at {self.endpoint},"
+            f" key root {self.root!r}"
+        )
         with Bus(BusConfig(connect=(self.endpoint,), root=self.root), sender="launcher") as bus:
             self._watch(bus)
             for child in self.children[1:]:
@@ -228,9 +272,11 @@ class Deployment:
         states = [self._states[i].get() for i in (1, 2)]
         fsm = "/".join("-" if s is None else str(s.fsm_state) for s in states)
         dist = "" if error is None else f"  to goal {error[0]:.2f} m {math.degrees(error[1]):.0f}°"
+        restarts = self.restarts()
         self.console.line(
             "launcher",
-            f"sim {truth.header.stamp:7.2f} s  tick {truth.header.tick}{dist}  FSM {fsm}",
+            f"sim {truth.header.stamp:7.2f} s  tick {truth.header.tick}{dist}  FSM {fsm}"
+            + (f"  restarts {restarts}" if restarts else ""),
         )
 
 
@@ -262,12 +308,26 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
         "--progress-every", type=float, default=2.0, help="wall s between progress lines"
     )
     parser.add_argument("--quiet", action="store_true", help="only warnings and errors of services")
+    parser.add_argument(
+        "--restart",
+        nargs="*",
+        metavar="NAME",
+        help="restart these services too when they die (no NAME: every one); the router,"
+        " the planner and the recorder always restart",
+    )
+    parser.add_argument(
+        "--max-restarts", type=int, default=5, help="restarts per service (default 5)"
+    )
     return parser
+
+
+class PortInUse(RuntimeError):
+    """The router's port already listens: another deployment's, most likely."""
 
 
 def run(args: argparse.Namespace) -> int:
     deployment = Deployment(args, args.scenario)
-    say = lambda text: deployment.console.line("launcher", text)  # noqa: E731
+    say = deployment.console.own
     # Ctrl-C set explicitly: a script's background job (`tandem up &`) starts with SIGINT
     # ignored, and Python keeps an ignored SIGINT ignored.
     signal.signal(signal.SIGINT, signal.default_int_handler)
@@ -282,7 +342,13 @@ def run(args: argparse.Namespace) -> int:
         say(f"SERVICE DIED: {died}; its last lines:")
         for text in died.child.tail:
             say(f"  | {text}")
-        time.sleep(args.grace)  # let the others run their safe stop, on the record
+        try:
+            time.sleep(args.grace)  # let the others run their safe stop, on the record
+        except KeyboardInterrupt:
+            say("Ctrl-C: stopping every service")
+    except PortInUse as exc:
+        say(str(exc))
+        return 1
     except RuntimeError as exc:
         status = 1
         say(f"start-up failed: {exc}")
@@ -294,12 +360,18 @@ def run(args: argparse.Namespace) -> int:
             f"{c.name}={c.popen.returncode}" for c in deployment.children if c.popen is not None
         )
     )
+    restarts = deployment.restarts()
     if deployment.mcap is not None and deployment.mcap.exists():
         report = analyse(deployment.mcap)
         say("summary:")
         for text in report.lines():
             say(f"  {text}")
+        say(f"  restarts: {restarts or 'none'}")
+        for earlier in deployment.mcaps[:-1]:
+            say(f"  earlier MCAP (the recorder restarted): {earlier}")
         say(f"  MCAP: {deployment.mcap}")
+    elif restarts:
+        say(f"restarts: {restarts}")
         if status == 0 and deployment.goal is not None and args.exit_on_goal:
             sc = deployment.scenario.planner
             if not report.reached(sc.goal_tolerance_xy, sc.goal_tolerance_yaw):

@@ -8,6 +8,11 @@
 - ``<root>/planner/plan`` (queryable): a path for the goal in the payload
   (:class:`~common.messages.PlanRequest`) or the selector (``?x=2;y=1;yaw=0``); nothing is
   published. Refusals are error replies.
+- An agent back from a restart (its state has no plan, after states that had one, on a
+  clock that did not go back: not a simulator reset) gets the last goal planned again from
+  where the pair stands, published like a goal's plan: both agents switch to it on the same
+  tick (``fsm.plan_apply_delay``) and walk on, where the pair would otherwise hold for the
+  next goal.
 - Every refusal (a :class:`~common.errors.Rejected`: goal outside the map, goal or start in
   collision, no path, malformed goal) is also answered on ``<root>/planner/error`` with the
   reason; the service keeps serving.
@@ -42,6 +47,10 @@ class PlannerService:
         self._start_default = (start.x, start.y, start.yaw)
         self._clock = (0.0, 0)
         self._lock = threading.Lock()
+        self._goal: m.Goal | None = None
+        """The last goal planned (None before the first)."""
+        self._last_plan: dict[int, tuple[int, bool]] = {}
+        """Per robot, its latest state's tick and whether it walked a plan."""
         keys = svc.keys
         self.path_pub = svc.publisher(keys.planner_path, m.Path)
         self.steps_pub = svc.publisher(keys.planner_footsteps, m.PlannerFootsteps)
@@ -58,8 +67,25 @@ class PlannerService:
         self.svc.set_time(*self._clock)
 
     def on_state(self, _key: str, state: m.RobotState) -> None:
+        has_plan = state.plan_stamp is not None
         with self._lock:
             self._estimates[state.robot] = (state.com[0], state.com[1], state.com[2])
+            tick, had_plan = self._last_plan.get(state.robot, (-1, False))
+            self._last_plan[state.robot] = (state.header.tick, has_plan)
+            goal = self._goal
+        if had_plan and not has_plan and state.header.tick >= tick and goal is not None:
+            threading.Thread(
+                target=self._replan, args=(state.robot, goal), name="replan", daemon=True
+            ).start()
+
+    def _replan(self, robot: int, goal: m.Goal) -> None:
+        """The last goal again, from where the pair stands, for agent ``robot`` back from a
+        restart; a refusal goes to ``…/error``."""
+        self.svc.log.info("agent back without a plan: planning the last goal again", robot=robot)
+        try:
+            self.on_goal(self.svc.keys.goal, goal)
+        except Rejected as exc:
+            self.svc.reject(self.svc.keys.goal, m.encode(goal), str(exc))
 
     def current_start(self) -> tuple[float, float, float]:
         """The object centre from both agents' estimates, else the scenario's start."""
@@ -95,6 +121,8 @@ class PlannerService:
         self.steps_pub.put(
             planner_footsteps_message(steps1, steps2, self.steps_pub.header(stamp, tick))
         )
+        with self._lock:
+            self._goal = goal
         self.svc.counters["plans"] += 1
         self.svc.log.info(
             "planned",

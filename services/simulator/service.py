@@ -14,6 +14,11 @@ and steps the physics to k + 1.
   planner's footsteps, so that a run is the same every time. A robot whose agent's token is
   gone finishes the step it is in and takes no other (:meth:`World.end_steps`); once the
   MPC's is gone the bases come to rest on their references (:meth:`World.settle_references`).
+- **Bus lost** (lockstep): the simulator advances only while the router is reachable. A
+  lost router (:meth:`Service.reachable`) makes every producer's token vanish at once; the
+  simulator then holds tick k (no step, no sim time passes), says so on its log, and once
+  the router is back waits up to :data:`BUS_RETURN_GRACE_S` for the producers that vanished
+  to be back before it waits for tick k's commands again.
 - **Real time** (``--realtime``): ticks on the wall clock and uses the latest commands; a
   tick whose commands are not all in by its deadline counts as a deadline miss (in the clock
   message and the status). Status also carries the tick latency (sensors published →
@@ -42,6 +47,12 @@ from services.simulator.sim import SimWorld
 from services.simulator.world import World, make_world
 
 PRODUCERS = ("central_mpc", "robot_agent.1", "robot_agent.2")
+BUS_RETURN_GRACE_S = 10.0
+"""Wall seconds the simulator waits, once the router is back, for the producers whose
+tokens vanished with it; past it, it ticks with those that are back."""
+BUS_CONFIRM_S = 0.2
+"""Wall seconds between a producer's token vanishing and the check of whether the router
+went with it (both come from the same closed connection, in no fixed order)."""
 FAULTS: dict[str, type[m.Message]] = {
     "slip": m.SlipCmd,
     "push": m.PushCmd,
@@ -71,6 +82,8 @@ class SimService:
         """The MPC's token went: settle the bases on their references before the next step."""
         self._steps_lost: set[int] = set()
         """Robots whose agent's token went: end their steps before the next physics step."""
+        self._vanished: set[str] = set()
+        """Producers whose token went during the current tick (a death, or the bus lost)."""
         self._faults: queue.SimpleQueue[m.Message] = queue.SimpleQueue()
         self.deadline_misses = 0
         self.latencies_us: collections.deque[float] = collections.deque(maxlen=100_000)
@@ -131,6 +144,8 @@ class SimService:
         if name in self._alive:
             with self._cond:
                 self._alive[name] = alive
+                if not alive:
+                    self._vanished.add(name)
                 if name == "central_mpc" and not alive:
                     self._com.clear()  # its last commands no longer apply
                     self._settle = True
@@ -153,6 +168,35 @@ class SimService:
             if live and self._tick_of(self._arm.get(i)) < tick:
                 missing.append(f"arm_cmd {i}")
         return missing
+
+    def _wait_commands(self, tick: int, sensing: dict[int, bool], timeout: float) -> bool:
+        """Lockstep, under ``_cond``: wait up to ``timeout`` s for tick ``tick``'s commands;
+        True if they are in (or the service stops)."""
+        return self._cond.wait_for(
+            lambda: not self._expected(tick, sensing) or not self.svc.running, timeout
+        )
+
+    def _bus_lost(self) -> bool:
+        """Under ``_cond``: the router is unreachable. A producer's token gone this tick is
+        checked again :data:`BUS_CONFIRM_S` later, since the router's loss may be seen after
+        the tokens' loss it causes."""
+        if self._vanished and self.svc.reachable():
+            self._cond.wait(BUS_CONFIRM_S)
+        return not self.svc.reachable()
+
+    def _hold_for_bus(self, tick: int) -> None:
+        """Under ``_cond``: hold tick ``tick`` (no step) until the router is reachable again,
+        then up to :data:`BUS_RETURN_GRACE_S` for the producers that vanished to be back."""
+        self.svc.log.warning("router unreachable: holding", tick=tick)
+        while self.svc.running and not self.svc.reachable():
+            self._cond.wait(0.2)
+        deadline = time.monotonic() + BUS_RETURN_GRACE_S
+        while self.svc.running and time.monotonic() < deadline:
+            if all(self._alive[name] for name in self._vanished):
+                break
+            self._cond.wait(0.2)
+        back = [name for name in sorted(self._vanished) if self._alive[name]]
+        self.svc.log.warning("router back: resuming", tick=tick, producers_back=",".join(back))
 
     @staticmethod
     def _tick_of(msg: m.ComCmd | m.ArmCmd | None) -> int:
@@ -226,10 +270,11 @@ class SimService:
                     if not ready:
                         self.deadline_misses += 1
                 else:
-                    ready = self._cond.wait_for(
-                        lambda t=tick, s=sensing: not self._expected(t, s) or not self.svc.running,
-                        timeout,
-                    )
+                    ready = self._wait_commands(tick, sensing, timeout)
+                    if self._bus_lost():
+                        self._hold_for_bus(tick)
+                        ready = self._wait_commands(tick, sensing, timeout)
+                    self._vanished.clear()
                 missing = self._expected(tick, sensing)
                 for robot in self._steps_lost:
                     self._steps.pop(robot, None)
