@@ -26,7 +26,7 @@ from typing import Any
 from common.logs import Logger, to_file
 
 STOP_DEADLINE_S = 20.0
-"""Seconds from SIGINT/SIGTERM to a forced exit; below the launcher's 30 s wait per child."""
+"""Seconds from SIGINT/SIGTERM to a forced exit; below the launcher's stop budget."""
 EXIT_STOP_OVERDUE = 70
 """Exit status of a process that did not stop within :data:`STOP_DEADLINE_S`."""
 SIGNALS = (signal.SIGINT, signal.SIGTERM)

@@ -5,10 +5,12 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 
 from common.config import ModelConfig, MpcConfig
 from services.central_mpc.controller import CentralMpc
 from services.central_mpc.stop import stop_step
+from tests.test_mpc_supervisor import _standing, _supervisor, _tick
 
 T = 1.0 / 60.0
 
@@ -64,3 +66,32 @@ def test_a_hold_called_every_tick_decelerates_the_mpc_state_smoothly() -> None:
     assert np.max(np.abs(np.diff(accs))) <= 1.01 * 8.0**2 * 0.2 * T
     assert abs(vels[-1]) < 1e-3
     assert math.isclose(cmds[1].com[0] - cmds[0].com[0], mc.L, abs_tol=1e-9)  # the pair's span
+
+
+@pytest.mark.parametrize("kind", ["user", "liveliness", "stale", "solver"])
+def test_every_kind_of_supervisor_hold_brakes_a_walking_pair_along_the_stop(kind: str) -> None:
+    """The policy's holds (services/central_mpc/supervisor.py) all brake the MPC's state
+    along the critically damped stop: no acceleration jump, the CoMs at rest."""
+    sup = _supervisor()
+    _tick(sup, 5, _standing(4))
+    stale_since = 5 - sup.mpc.cfg.stale_ticks - 1  # robot 2 silent since: too old at tick 6
+    assert sup.mpc._state is not None
+    for s in sup.mpc._state:
+        s.vel = np.array([0.2, 0.0])
+        s.acc = np.zeros(2)
+    accs, vels = [0.0], []
+    for tick in range(6, 126):
+        states = _standing(tick - 1, stop="stop command: test" if kind == "user" else "")
+        if kind == "stale":
+            states[2] = _standing(stale_since)[2]
+        if kind == "solver":
+            out = sup.fail(tick / 60, states, RuntimeError("test"))
+        else:
+            out = _tick(sup, tick, states, alive={1: True, 2: kind != "liveliness"})
+        assert out.mode == "hold" and out.commands is not None, (tick, out.mode)
+        assert all(c.safe_stop for c in out.commands)
+        accs.append(out.commands[0].com_acc[0])
+        vels.append(out.commands[0].com_vel[0])
+    rate = sup.mpc.cfg.stop_rate
+    assert np.max(np.abs(np.diff(accs))) <= 1.01 * rate**2 * 0.2 * T, kind
+    assert -min(accs) < 0.7 and abs(vels[-1]) < 1e-3, kind

@@ -150,22 +150,25 @@ def test_a_restarted_mpc_takes_over_from_the_held_commands_and_the_pair_walks_on
     assert "took over the held CoM references" in log, log[-3000:]
 
 
-def test_a_restarted_agent_has_no_plan_so_the_pair_holds_until_the_next_goal(
+def test_a_restarted_agent_gets_the_last_goal_planned_again_and_the_pair_walks_on_in_sync(
     tmp_path: Path,
 ) -> None:
     """A fresh agent knows no plan; its partner walking on alone stepped away from a CoM the
-    MPC held still (both robots must walk the same plan)."""
+    MPC held still, and holding for a new goal stopped the carry: the planner plans the last
+    goal again from where the pair stands, and both walk it."""
     times: dict[str, float] = {}
 
     def scenario(services: Services) -> None:
         services.wait_sim(10.0, "10 s of walking")
         times["killed"], times["restarted"] = services.restart("robot_agent.2")
-        services.wait_sim(times["restarted"] + 3.0, "3 s after the restart")
-        held = services.state(1)
-        assert held is not None and not held.walking and held.reason == "partner has no plan"
-        times["goal"] = services.sim_time()
-        services.send_goal()  # planned again from where the pair stands
-        services.wait_sim(times["goal"] + 10.0, "10 s of walking on the new plan")
+        wait_for(
+            lambda: (s := services.state(2)) is not None and s.walking,
+            timeout=300,
+            interval=0.2,
+            what="the restarted agent walking",
+        )
+        times["walking"] = services.sim_time()
+        services.wait_sim(times["walking"] + 10.0, "10 s of walking on the new plan")
 
     services, _, report = _run(tmp_path, scenario)
     assert_carried_safely(report, services.scenario)
@@ -179,4 +182,5 @@ def test_a_restarted_agent_has_no_plan_so_the_pair_holds_until_the_next_goal(
         and not (s.header.tick in by_tick and by_tick[s.header.tick].walking)
     ]
     assert not alone, f"robot 1 walked without robot 2 on ticks {alone[:20]}"
-    assert any(s.walking for s in report.states[2] if s.header.stamp > times["goal"])
+    log = services.procs["planner"].log()
+    assert "planning the last goal again" in log, log[-3000:]

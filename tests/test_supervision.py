@@ -139,6 +139,30 @@ def test_a_planner_killed_mid_walk_is_restarted_and_the_pair_reaches_the_goal(
 
 
 @pytest.mark.slow
+def test_an_agent_killed_mid_walk_and_restarted_gets_the_plan_and_the_pair_reaches_the_goal(
+    tmp_path: Path,
+) -> None:
+    """``--restart robot_agent.2``: the fresh agent knows no plan; the planner plans the last
+    goal again from where the pair stands, without a new goal from anyone."""
+    args = ["--exit-on-goal", "--timeout", "900", "--restart", "robot_agent.2"]
+    run = Launched(tmp_path, args, prefix="agent")
+    try:
+        bus = run.connect()
+        run.keep(bus.keys.truth, m.Truth)
+        wait_for(lambda: _sim_time(run) >= 10.0, timeout=300, interval=0.2, what="10 s of walk")
+        os.kill(run.pid_of("robot_agent.2"), signal.SIGKILL)
+        status = run.wait(900)
+    finally:
+        run.close()
+    log = run.log()
+    assert status == 0, log[-3000:]
+    assert "robot_agent.2 restarted" in log and "restarts: robot_agent.2=1" in log, log[-3000:]
+    (run_log,) = run.out.glob("run-*.log")
+    assert "planning the last goal again" in run_log.read_text()
+    assert_transport_ok(analyse(run.mcap()), cfg.load_scenario())
+
+
+@pytest.mark.slow
 def test_lockstep_holds_while_the_router_is_gone_and_the_pair_walks_on_to_the_goal(
     tmp_path: Path,
 ) -> None:

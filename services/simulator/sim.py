@@ -194,6 +194,13 @@ class SimWorld:
         At the first hold() after a command, each CoM reference becomes the current torso
         position (zero velocity and acceleration) and the feet stay where they are, in
         contact; later hold() calls keep that reference. The arms keep their targets.
+
+        The base stops at once, not along the MPC's gradual stop: this is the hardware's
+        own watchdog, for a tick whose commander said nothing for ``sim.lockstep_timeout_s``.
+        A base knows no controller state or trajectory to brake along, and a simulator that
+        invented one would be a controller in the hardware, which no real base has. The
+        controllers' holds, which run first whenever a controller is alive, are the gradual
+        ones (``services/central_mpc/stop.py``).
         """
         for robot, st in self._robots.items():
             if st.held:
