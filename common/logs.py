@@ -5,7 +5,8 @@ Readable by a person in ``tandem up``'s prefixed output and parseable by a machi
 With ``TANDEM_LOG_FILE`` set (``tandem up`` sets it to ``<out>/<run>.log``), every line is
 also appended to that file by the process itself, one ``write`` per line on an ``O_APPEND``
 descriptor: the lines of every process of a run interleave whole, and a service's last
-lines are on disk even when whoever reads its stderr (the launcher) is gone.
+lines are on disk even when whoever reads its stderr (the launcher) is gone. An uncaught
+exception's traceback (main thread or any other) goes there too, as one logfmt line.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import os
 import sys
 import threading
 import time
+import traceback
 from typing import TextIO
 
 _LOCK = threading.RLock()
@@ -96,7 +98,32 @@ class Logger:
         self.log("error", msg, **fields)
 
 
-def get_logger(service: str) -> Logger:
-    import os
+def _tee_uncaught(service: str) -> None:
+    """Uncaught exceptions also to ``$TANDEM_LOG_FILE`` (once per process)."""
+    if getattr(sys.excepthook, "tandem_tee", False):
+        return
+    logger = Logger(service)
+    previous, previous_thread = sys.excepthook, threading.excepthook
 
+    def hook(kind: type[BaseException], exc: BaseException, tb: object) -> None:
+        trace = "".join(traceback.format_exception(kind, exc, tb))  # type: ignore[arg-type]
+        to_file(logger.format("error", "uncaught exception", trace=trace))
+        previous(kind, exc, tb)  # type: ignore[arg-type]
+
+    def thread_hook(args: threading.ExceptHookArgs) -> None:
+        trace = "".join(
+            traceback.format_exception(args.exc_type, args.exc_value, args.exc_traceback)
+        )
+        thread = args.thread.name if args.thread is not None else "?"
+        to_file(logger.format("error", "uncaught exception", thread=thread, trace=trace))
+        previous_thread(args)
+
+    hook.tandem_tee = True  # type: ignore[attr-defined]
+    sys.excepthook = hook
+    threading.excepthook = thread_hook
+
+
+def get_logger(service: str) -> Logger:
+    if os.environ.get(LOG_FILE_ENV):
+        _tee_uncaught(service)
     return Logger(service, level=os.environ.get("TANDEM_LOG_LEVEL", "info"))

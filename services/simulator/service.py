@@ -180,8 +180,10 @@ class SimService:
         """Under ``_cond``: the router is unreachable. A producer's token gone this tick is
         checked again :data:`BUS_CONFIRM_S` later, since the router's loss may be seen after
         the tokens' loss it causes."""
-        if self._vanished and self.svc.reachable():
-            self._cond.wait(BUS_CONFIRM_S)
+        if self._vanished:
+            end = time.monotonic() + BUS_CONFIRM_S
+            while self.svc.reachable() and (left := end - time.monotonic()) > 0:
+                self._cond.wait(left)
         return not self.svc.reachable()
 
     def _hold_for_bus(self, tick: int) -> None:
