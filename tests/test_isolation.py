@@ -7,6 +7,8 @@ launcher never restarts it.
 
 from __future__ import annotations
 
+import os
+import signal
 import socket
 import time
 from pathlib import Path
@@ -15,6 +17,7 @@ from common.runtime import EXIT_NAME_IN_USE
 from services.launcher.restarts import RestartPolicy, policies
 from tests.conftest import start_router, wait_for
 from tests.deployment import Launched
+from tests.test_launcher import _wait_up
 
 
 def test_tandem_up_refuses_a_router_port_in_use_before_starting_anything(tmp_path: Path) -> None:
@@ -88,3 +91,22 @@ def test_a_refusal_for_a_name_in_use_is_never_restarted() -> None:
     assert policy["planner"].delay(0, -9) == 0.5
     assert policy["simulator"].delay(0, -9) is None
     assert RestartPolicy(True, 3).delay(3, 1) is None
+
+
+def test_tandem_up_stops_when_a_restarted_service_finds_its_name_taken(tmp_path: Path) -> None:
+    """Another run's planner on this router: the restarted planner refuses to start, and
+    the launcher does not retry it but stops the run."""
+    run = Launched(tmp_path, ["--no-goal"], prefix="taken")
+    try:
+        _wait_up(run)
+        bus = run.connect()
+        bus.declare_token(bus.keys.alive("planner"))
+        os.kill(run.pid_of("planner"), signal.SIGKILL)
+        status = run.proc.wait(120)
+    finally:
+        run.close()
+    log = run.log()
+    assert status == 1, log[-3000:]
+    assert "planner restarted" in log, log[-3000:]
+    assert f"SERVICE DIED: planner exited with status {EXIT_NAME_IN_USE}" in log, log[-3000:]
+    assert "refusing to start" in log
