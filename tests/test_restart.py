@@ -1,7 +1,8 @@
 """A service process killed mid-walk and started again, while the others keep running.
 
-The launcher stops everything when a service dies (the kill tests in test_end_to_end.py);
-here the services run one by one, as under docker compose or by hand, so that one can be
+The launcher stops everything when the MPC, an agent or the simulator dies without
+``--restart`` (the kill tests in test_end_to_end.py; test_supervision.py restarts under the
+launcher); here the services run one by one, as under docker compose or by hand, so that one can be
 restarted. Each run is judged from the recorder's MCAP, up to 10 s of walking after the
 restart (the e2e tests walk to the goal). Slow: about a minute each.
 """

@@ -59,7 +59,7 @@ class Console:
     def __init__(self, log_file: Path | None = None) -> None:
         self.colour = sys.stdout.isatty() and os.environ.get("NO_COLOR") is None
         self._lock = threading.Lock()
-        self._file = Logger("launcher", stream=_Discard()) if log_file else None
+        self._logfmt = Logger("launcher")  # formats the launcher's lines for the file
         self._fd = (
             os.open(log_file, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644) if log_file else -1
         )
@@ -74,19 +74,9 @@ class Console:
     def own(self, text: str) -> None:
         """A line of the launcher's own: on the console and in the run's log file."""
         self.line("launcher", text)
-        if self._file is not None:
+        if self._fd >= 0:
             with contextlib.suppress(OSError):
-                os.write(self._fd, (self._file.format("info", text) + "\n").encode())
-
-
-class _Discard:
-    """A stream that drops what it gets (the console's logger only formats)."""
-
-    def write(self, _text: str) -> None:
-        pass
-
-    def flush(self) -> None:
-        pass
+                os.write(self._fd, (self._logfmt.format("info", text) + "\n").encode())
 
 
 @dataclass
