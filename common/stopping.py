@@ -2,9 +2,11 @@
 
 Python runs a signal's handler on the main thread only, between two bytecodes, while the
 kernel may deliver the signal to any thread (zenoh's included): a main thread blocked in
-native code would see the stop late or never. So :class:`StopSignals` also reads the wake-up
+native code would see the stop late or never. So :class:`StopSignals` reads the wake-up
 byte that the C-level handler writes (:func:`signal.set_wakeup_fd`) on a thread of its own,
-which sets the stop event as soon as the signal arrives, whichever thread got it.
+which sets the stop event as soon as the signal arrives, whichever thread got it; the
+Python-level handler takes no lock, so a second signal during the first one's handling
+cannot deadlock the main thread.
 
 From that moment the process has :data:`STOP_DEADLINE_S` to exit. Past it, the watcher logs
 that the stop is overdue, dumps every thread's stack to stderr and exits with
@@ -77,7 +79,10 @@ class StopSignals:
         self._done.set()
 
     def _handle(self, signum: int, _frame: object) -> None:
-        self.stop.set()
+        """The Python-level handler, on the main thread: takes no lock. It interrupts the
+        main thread wherever it is, possibly inside ``stop.set()`` itself (a second signal
+        during the first one's handler) with the event's lock held; the watcher sets the
+        stop, from the wake-up byte every signal writes."""
         if self.on_signal is not None:
             self.on_signal(signum)
 
@@ -89,8 +94,11 @@ class StopSignals:
             except TimeoutError:
                 continue
             if byte and byte[0] in SIGNALS:
+                # The deadline first: nothing the stop waits for may keep it from firing.
+                threading.Thread(
+                    target=self._overdue_after, args=(byte[0],), name="stop-deadline", daemon=True
+                ).start()
                 self.stop.set()
-                self._overdue_after(byte[0])
                 return
         self._reader.close()
         self._writer.close()

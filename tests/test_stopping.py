@@ -87,3 +87,22 @@ def test_uninstall_puts_the_previous_handler_back() -> None:
     proc.send_signal(signal.SIGTERM)
     proc.communicate(timeout=30)
     assert proc.returncode == -signal.SIGTERM
+
+
+def test_a_signal_while_the_main_thread_holds_the_stop_events_lock_still_stops_in_time() -> None:
+    """A second signal arrived while the first one's handler was inside ``stop.set()``:
+    setting the event from the handler deadlocked the main thread on the event's own lock,
+    and the watcher, blocked on it too, never armed the deadline (an agent outlived its
+    killed launcher by minutes)."""
+    proc = _start(
+        """
+        print("ready", flush=True)
+        with stop._cond:  # what the handler interrupts: the event's lock held
+            signal.raise_signal(signal.SIGTERM)
+            time.sleep(60)
+        """,
+        deadline_s=1.0,
+    )
+    out, _ = proc.communicate(timeout=30)
+    assert proc.returncode == EXIT_STOP_OVERDUE, out
+    assert "stop overdue: exiting" in out

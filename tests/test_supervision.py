@@ -108,6 +108,10 @@ def test_a_killed_recorder_is_restarted_into_a_new_mcap_and_the_run_goes_on(
         )
         wait_for(lambda: len(list(run.out.glob("*.mcap"))) == 2, timeout=60, what="a new MCAP")
         wait_for(lambda: "restarts recorder=1" in run.log(), timeout=30, what="the progress line")
+        restarted_at = _last_tick(run)
+        wait_for(  # 1 s of sim time for the new recorder to record
+            lambda: _last_tick(run) >= restarted_at + 60, timeout=120, what="ticks recorded"
+        )
         assert run.proc.poll() is None, run.log()[-3000:]
         run.proc.send_signal(signal.SIGINT)
         status = run.wait(120)
@@ -193,6 +197,12 @@ def test_lockstep_holds_while_the_router_is_gone_and_the_pair_walks_on_to_the_go
     assert status == 0, log[-3000:]
     report = analyse(run.mcap())
     assert_transport_ok(report, cfg.load_scenario())
+
+
+def _last_tick(run: Launched) -> int:
+    """The tick of the launcher's latest progress line."""
+    ticks = re.findall(r"  tick (\d+)", run.log())
+    return int(ticks[-1]) if ticks else -1
 
 
 def _sim_time(run: Launched) -> float:
