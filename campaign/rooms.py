@@ -1,4 +1,5 @@
-"""Random rooms: seeded obstacles, a corridor wall and an L-turn block, as scenario worlds.
+"""Random rooms: seeded obstacles and a corridor wall, as scenario worlds (the L-turn
+hallway is :mod:`campaign.l_turn`).
 
 Shared with the planner benchmark (:func:`random_obstacles` is its map generator). Every
 function draws only from the ``rng`` it is given, in a fixed order, so a room is a pure
@@ -17,6 +18,14 @@ from common.config import Box, Cylinder
 
 Point = tuple[float, float]
 """x, y, m, world."""
+L_TURN_NONE = {
+    "l_turn": 0.0,
+    "l_turn_width": 0.0,
+    "l_turn_leg_in": 0.0,
+    "l_turn_leg_out": 0.0,
+    "l_turn_side": 0.0,
+}
+"""The L-turn columns of a room that is not an L (:class:`campaign.l_turn.LTurnRoom`)."""
 
 
 def random_obstacles(
@@ -82,28 +91,16 @@ def corridor_wall(
     return walls
 
 
-def l_turn_wall(
-    start: Point, goal: Point, span: float, overhang: float, side: float, thickness: float
-) -> Box:
-    """A wall square to the route through its midpoint, from ``span`` (m) on one ``side``
-    (+1: the route's left) to ``overhang`` (m) past the route on the other."""
-    mx, my = 0.5 * (start[0] + goal[0]), 0.5 * (start[1] + goal[1])
-    heading = math.atan2(goal[1] - start[1], goal[0] - start[0])
-    ux, uy = -math.sin(heading), math.cos(heading)
-    near, far = -side * overhang, side * span
-    centre_s = 0.5 * (near + far)
-    return _wall(
-        (mx + centre_s * ux, my + centre_s * uy), heading + math.pi / 2, abs(far - near), thickness
-    )
-
-
 def room_obstacles(
     rng: np.random.Generator, spec: RoomSpec, size: Point, start: Point, goal: Point
 ) -> tuple[list[Box | Cylinder], dict[str, float]]:
     """The obstacles of one room around a route, and the features drawn (columns of a
-    trial's row: ``corridor``, ``l_turn`` as 0/1 and their sizes, m)."""
+    trial's row: ``corridor``, ``l_turn`` as 0/1 and their sizes, m). With ``l_turn`` = 1
+    the caller replaces the room by an L-turn room (:func:`campaign.l_turn.l_turn_room`);
+    the obstacles drawn here are then unused, drawn so that the generator's next draws do
+    not depend on it."""
     span = math.hypot(*size)
-    features = {"corridor": 0.0, "corridor_width": 0.0, "l_turn": 0.0}
+    features = {"corridor": 0.0, "corridor_width": 0.0, **L_TURN_NONE}
     walls: list[Box | Cylinder] = []
     # Always the same draws, whatever is used, so a feature's presence changes nothing else.
     corridor = rng.random() < spec.corridor_probability
@@ -111,13 +108,14 @@ def room_obstacles(
     offset = float(rng.uniform(*spec.corridor_offset))
     thickness = float(rng.uniform(*spec.wall_thickness))
     l_turn = rng.random() < spec.l_turn_probability
-    overhang = float(rng.uniform(*spec.l_turn_overhang))
-    side = 1.0 if rng.random() < 0.5 else -1.0
+    # Two draws no room uses (the first L-turn design's wall), kept so that the draws after
+    # them stay those of the campaigns measured before.
+    rng.uniform(*spec.l_turn_overhang)
+    rng.random()
     if corridor:
         walls += corridor_wall(start, goal, span, width, offset, thickness)
         features.update(corridor=1.0, corridor_width=width)
     elif l_turn:
-        walls.append(l_turn_wall(start, goal, span, overhang, side, thickness))
         features.update(l_turn=1.0)
     count = int(rng.integers(spec.obstacles[0], spec.obstacles[1] + 1))
     walls += random_obstacles(

@@ -3,8 +3,16 @@
 A trial is a pure function of (spec, campaign seed, trial seed): every draw comes from
 ``numpy.random.default_rng([campaign_seed, trial_seed])``, in a fixed order. A room, start
 or goal the planner refuses (start or goal in collision, no path, a footstep on an
-obstacle) or a plan longer than ``route.max_plan_s`` is drawn again from the same
-generator; the row counts the re-draws.
+obstacle) or a plan longer than ``route.max_plan_s`` (an L-turn room's:
+``route.l_turn_max_plan_s``) is drawn again from the same generator; the row counts the
+re-draws.
+
+A trial's first draw fixes its kind: an L-turn trial (that draw's ``l_turn`` feature,
+:mod:`campaign.l_turn`) re-draws L-turn rooms only, any other trial re-draws a draw whose
+feature says L-turn. So the share of L-turn trials is the share of first draws that are
+L-turns (``room.l_turn_probability`` × (1 − ``room.corridor_probability``)), whatever the
+planner refuses, and a trial that is no L-turn makes the draws it made before L-turn rooms
+existed.
 """
 
 from __future__ import annotations
@@ -16,6 +24,7 @@ from dataclasses import dataclass
 import msgspec
 import numpy as np
 
+from campaign.l_turn import l_turn_room, pair_reach
 from campaign.rooms import room_obstacles
 from campaign.spec import CampaignSpec, FaultsSpec
 from common import config as cfg
@@ -93,9 +102,13 @@ def _fault_columns(faults: list[cfg.Fault]) -> dict[str, float | int | str]:
 
 
 def _draw_world(
-    rng: np.random.Generator, spec: CampaignSpec, base: cfg.Scenario
+    rng: np.random.Generator, spec: CampaignSpec, base: cfg.Scenario, l_turn: bool | None = None
 ) -> tuple[cfg.Scenario, dict[str, float | int | str]]:
-    """One draw of room, start, goal and load (not yet checked by the planner)."""
+    """One draw of room, start, goal and load (not yet checked by the planner).
+
+    ``l_turn`` (default: the draw's own ``l_turn`` feature) makes the room an L-turn room
+    (True) or keeps the drawn one (False; its ``l_turn`` column then still says what the
+    draw drew)."""
     size = (_uniform(rng, spec.room.size_x), _uniform(rng, spec.room.size_y))
     sx = float(rng.uniform(WALL_MARGIN, max(WALL_MARGIN, size[0] - WALL_MARGIN)))
     sy = float(rng.uniform(WALL_MARGIN, max(WALL_MARGIN, size[1] - WALL_MARGIN)))
@@ -109,13 +122,23 @@ def _draw_world(
     table_mass = _uniform(rng, spec.load.table_mass)
     table_length = _uniform(rng, spec.load.table_length)
     sim_seed = int(rng.integers(0, 2**31 - 1))
+    start, goal = (sx, sy, start_yaw), (gx, gy, goal_yaw)
+    if bool(features["l_turn"]) if l_turn is None else l_turn:
+        # The L has its own generator (spawned: the trial's generator's draws stay the same),
+        # so a refused L leaves the next draw as it would be without it.
+        pc = base.planner
+        reach = pair_reach(table_length + HAND_SPAN, pc.robot_depth, pc.safety_margin)
+        room = l_turn_room(rng.spawn(1)[0], spec.room, reach)
+        size, start, goal, obstacles = room.size, room.start, room.goal, [room.block]
+        features = {**features, "corridor": 0.0, "corridor_width": 0.0, **room.features}
+        distance = math.hypot(goal[0] - start[0], goal[1] - start[1])
     table = msgspec.structs.replace(base.world.table, mass=table_mass, length=table_length)
     world = cfg.WorldConfig(
         size_x=size[0],
         size_y=size[1],
         obstacles=obstacles,
-        start=cfg.Pose2D(x=sx, y=sy, yaw=start_yaw),
-        goal=cfg.Pose2D(x=gx, y=gy, yaw=goal_yaw),
+        start=cfg.Pose2D(x=start[0], y=start[1], yaw=start[2]),
+        goal=cfg.Pose2D(x=goal[0], y=goal[1], yaw=goal[2]),
         table=table,
         payload=payload,
     )
@@ -127,14 +150,14 @@ def _draw_world(
         "size_y": size[1],
         "obstacles": len(obstacles),
         **features,
-        "start_x": sx,
-        "start_y": sy,
-        "start_yaw": start_yaw,
-        "goal_x": gx,
-        "goal_y": gy,
-        "goal_yaw": goal_yaw,
+        "start_x": start[0],
+        "start_y": start[1],
+        "start_yaw": start[2],
+        "goal_x": goal[0],
+        "goal_y": goal[1],
+        "goal_yaw": goal[2],
         "route_m": distance,
-        "turn_rad": wrap_angle(goal_yaw - start_yaw),
+        "turn_rad": wrap_angle(goal[2] - start[2]),
         "payload_kg": payload,
         "table_mass_kg": table_mass,
         "table_length_m": table_length,
@@ -168,14 +191,20 @@ def sample_trial(spec: CampaignSpec, campaign_seed: int, trial_seed: int) -> Tri
     base = cfg.load_scenario(cfg.SCENARIO_DIR / f"{spec.base}.toml")
     rng = np.random.default_rng([campaign_seed, trial_seed])
     reasons: list[str] = []
+    l_turn: bool | None = None  # the trial's kind: its first draw's
     for redraws in range(spec.route.max_redraws + 1):
-        scenario, params = _draw_world(rng, spec, base)
+        scenario, params = _draw_world(rng, spec, base, l_turn)
+        if l_turn is None:
+            l_turn = bool(params["l_turn"])
+        elif not l_turn and params["l_turn"]:
+            reasons.append("LTurnInAnotherTrial")
+            continue
         try:
             end = plan_end(scenario)
         except PlanningError as exc:
             reasons.append(type(exc).__name__)
             continue
-        if end > spec.route.max_plan_s:
+        if end > (spec.route.l_turn_max_plan_s if l_turn else spec.route.max_plan_s):
             reasons.append("PlanTooLong")
             continue
         faults = sample_faults(rng, spec.faults, end)

@@ -66,12 +66,33 @@ class RoomSpec(SpecSection, kw_only=True):
     wall_thickness: _bounded(0.05, 1.0) = (0.1, 0.3)  # type: ignore[valid-type]
     """Thickness of the wall (the corridor's length), m."""
     l_turn_probability: Probability = 0.0
-    """Chance that a wall blocks the straight route from one side (which, 50/50), so the
-    route turns around its end and back (a room that is an L around the wall)."""
+    """Chance (when no corridor is drawn) that the room is an L-shaped hallway instead
+    (:mod:`campaign.l_turn`): the route turns 90° around its corner, a box filling the
+    inner corner blocks the straight line start → goal. It has its own size, start, goal
+    and no free-standing obstacles (one in an arm would close it)."""
     l_turn_overhang: _bounded(0.0, 3.0) = (0.2, 0.5)  # type: ignore[valid-type]
-    """How far the blocking wall's end reaches past the straight route, m."""
+    """How far each arm of the L reaches past the pair's end at the start and at the goal
+    (the far robot's back plus planner.safety_margin), m."""
+    l_turn_width: _bounded(0.5, 5.0) = (0.7, 0.85)  # type: ignore[valid-type]
+    """Width of each arm of the L, m (the pair is 0.3 m wide and up to 1.1 m long robot
+    back to robot back; 0.4 m wide with the planner's safety margin)."""
+    l_turn_leg: _bounded(0.1, 10.0) = (0.9, 1.0)  # type: ignore[valid-type]
+    """Start centre → the corner square's centre, and that centre → goal centre, each drawn
+    apart, m. Its low end must exceed ``l_turn_width``'s high end: then the straight route
+    start → goal crosses the block."""
+    l_turn_heading: _bounded(-0.5, 0.5) = (-0.1, 0.1)  # type: ignore[valid-type]
+    """Start heading off the first arm's direction, and goal heading off the second's, each
+    drawn apart, rad (the route's turn is ±π/2 plus both)."""
     clearance: Length = 0.7
     """Free-standing obstacles keep this far from the start and the goal centres, m."""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.l_turn_leg[0] <= self.l_turn_width[1]:
+            raise ValueError(
+                f"l_turn_leg: low {self.l_turn_leg[0]} ≤ l_turn_width's high "
+                f"{self.l_turn_width[1]}: the straight route could miss the L's block"
+            )
 
 
 class RouteSpec(SpecSection, kw_only=True):
@@ -83,6 +104,9 @@ class RouteSpec(SpecSection, kw_only=True):
     """Goal heading minus start heading, rad."""
     max_plan_s: Annotated[float, Meta(gt=0.0)] = 75.0
     """Longest plan accepted (its last step's end), s: a longer route is re-drawn."""
+    l_turn_max_plan_s: Annotated[float, Meta(gt=0.0)] = 90.0
+    """Longest plan accepted in an L-turn room, s: its route is the two legs of the L
+    (1.8–2.0 m at the pair's 0.03 m/s, plus the turn), longer than a straight one."""
     max_redraws: Annotated[int, Meta(ge=0, le=1000)] = 50
     """Re-draws of room, start and goal allowed before the trial is an exception."""
 

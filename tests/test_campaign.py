@@ -22,18 +22,22 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import msgspec
+import numpy as np
 import pytest
 
 from campaign import command, report
 from campaign.outcome import FAILURE_CLASSES, Outcome, failures
 from campaign.replay import write_trial_scenario
-from campaign.sample import sample_trial
+from campaign.sample import _draw_world, plan_end, sample_trial
 from campaign.spec import CAMPAIGN_DIR, load_spec
 from campaign.stats import summarize, wilson_interval
 from campaign.toml_out import dumps
 from campaign.trial import TrialResult, run_trial
-from common.config import ConfigError, load_scenario
+from common.config import Box, ConfigError, load_scenario
+from common.geometry import wrap_angle
 from common.net import free_port, port_open
+from common.world_map import WorldMap, system_footprint
+from services.planner.errors import PlanningError
 
 ROOT = CAMPAIGN_DIR.parent
 SMOKE = CAMPAIGN_DIR / "smoke.toml"
@@ -217,8 +221,89 @@ def test_a_spec_with_a_reversed_range_or_an_unknown_key_is_refused(tmp_path) -> 
     bad.write_text("[room]\nsize = [2.0, 3.0]\n")
     with pytest.raises(ConfigError, match="size"):
         load_spec(bad)
-    for name in ("smoke", "standard"):
+    bad.write_text("[room]\nl_turn_width = [0.8, 1.0]\nl_turn_leg = [0.9, 1.2]\n")
+    with pytest.raises(ConfigError, match="l_turn_leg"):  # the straight route could miss
+        load_spec(bad)
+    for name in ("smoke", "standard", "l_turn"):
         load_spec(CAMPAIGN_DIR / f"{name}.toml")
+
+
+# -- L-turn rooms (campaign/l_turn.py): geometry and the planner's acceptance, no walks -------
+
+L_TURN = CAMPAIGN_DIR / "l_turn.toml"
+L_TURN_SEEDS = range(12)
+"""Draws (generator [1000, seed]) the acceptance test plans: about 1 s of planning each."""
+L_TURN_ACCEPTED_MIN = 0.7
+"""Share of L-turn draws the planner must accept within route.l_turn_max_plan_s (issue 17);
+200 draws (generator [1000, 0…199]) accept 194 (docs/robustness.md, "L-turn rooms")."""
+
+
+def _l_turn_draws(seeds: range) -> list:
+    spec = load_spec(L_TURN)
+    base = load_scenario()
+    return [_draw_world(np.random.default_rng([1000, seed]), spec, base)[0] for seed in seeds]
+
+
+def _inside_box(box: Box, x: float, y: float) -> bool:
+    c, s = math.cos(box.yaw), math.sin(box.yaw)
+    u, v = c * (x - box.x) + s * (y - box.y), -s * (x - box.x) + c * (y - box.y)
+    return abs(u) <= 0.5 * box.size_x and abs(v) <= 0.5 * box.size_y
+
+
+def test_an_l_turn_room_blocks_the_straight_route_and_clears_start_and_goal() -> None:
+    for s in _l_turn_draws(range(40)):
+        w = s.world
+        (block,) = w.obstacles
+        start, goal = w.start, w.goal
+        assert goal is not None
+        # The straight line start → goal crosses the block; the route turns by about 90°.
+        line = [(start.x + k / 200 * (goal.x - start.x), start.y + k / 200 * (goal.y - start.y))
+                for k in range(201)]  # fmt: skip
+        assert any(_inside_box(block, x, y) for x, y in line)
+        turn = abs(wrap_angle(goal.yaw - start.yaw))
+        assert abs(turn - 0.5 * math.pi) <= 0.2 + 1e-9
+        # Both robots' bodies and feet and the table keep the planner's margin at start and
+        # goal (the map: every obstacle and the border inflated by planner.safety_margin).
+        wm = WorldMap.from_scenario(s)
+        g, half = s.gait, 0.5 * s.model.L
+        for pose in (start, goal):
+            assert not wm.footprint_collides(system_footprint(s), (pose.x, pose.y, pose.yaw))
+            c, sn = math.cos(pose.yaw), math.sin(pose.yaw)
+            for along in (-half, half):
+                for side in (-0.5, 0.5):
+                    across = side * g.foot_separation
+                    x = pose.x + c * along - sn * across
+                    y = pose.y + sn * along + c * across
+                    assert not wm.foot_collides(x, y, pose.yaw, g.foot_length, g.foot_width)
+
+
+def test_the_planner_accepts_most_l_turn_draws() -> None:
+    spec = load_spec(L_TURN)
+    accepted = 0
+    for s in _l_turn_draws(L_TURN_SEEDS):
+        with contextlib.suppress(PlanningError):
+            accepted += plan_end(s) <= spec.route.l_turn_max_plan_s
+    assert accepted >= L_TURN_ACCEPTED_MIN * len(L_TURN_SEEDS), accepted
+
+
+def test_l_turn_rooms_change_no_other_trial() -> None:
+    """A trial that is no L-turn makes the same draws whatever the L-turn rooms are; one
+    that is an L-turn re-draws L-turn rooms only."""
+    spec = load_spec(CAMPAIGN_DIR / "standard.toml")
+    other = msgspec.structs.replace(
+        spec,
+        room=msgspec.structs.replace(spec.room, l_turn_width=(0.6, 0.65), l_turn_leg=(1.2, 1.3)),
+    )
+    a, b = sample_trial(spec, 0, 0), sample_trial(other, 0, 0)  # 7 re-draws, the 2nd an L-turn
+    assert a.params["l_turn"] == 0.0 and a.params["redraws"] == 7
+    assert a.params == b.params and a.scenario == b.scenario
+    lt = sample_trial(spec, 0, 1)
+    assert lt.params["l_turn"] == 1.0 and lt.params["corridor"] == 0.0
+    assert len(lt.scenario.world.obstacles) == 1
+    # An L-turn trial's re-draw is an L-turn room even where that draw drew none.
+    first, params = _draw_world(np.random.default_rng([0, 0]), spec, load_scenario(), True)
+    assert params["l_turn"] == 1.0 and params["l_turn_width"] > 0.0
+    assert len(first.world.obstacles) == 1
 
 
 # -- slow: the CI smoke campaign, the Ray engine, a replay as a deployment --------------------
