@@ -1,8 +1,9 @@
 """``tandem campaign`` (issue 17): sampling, one trial, scoring, the files, replay, engines.
 
-Real composition and real MuJoCo throughout. The default suite runs a few short trials; the
-``slow`` ones run the CI smoke campaign (30 trials, 2 workers), the Ray engine against a
-``ray start --head`` cluster, and one replay as a full deployment.
+Real composition and real MuJoCo throughout. The default suite runs a few short trials and
+plans L-turn rooms (no walks); the ``slow`` ones run the CI smoke campaign (30 trials, 2
+workers), one L-turn trial, the Ray engine against a ``ray start --head`` cluster, and one
+replay as a full deployment.
 """
 
 from __future__ import annotations
@@ -306,7 +307,7 @@ def test_l_turn_rooms_change_no_other_trial() -> None:
     assert len(first.world.obstacles) == 1
 
 
-# -- slow: the CI smoke campaign, the Ray engine, a replay as a deployment --------------------
+# -- slow: the CI smoke campaign, an L-turn walk, the Ray engine, a replay as a deployment -----
 
 
 def _env() -> dict[str, str]:
@@ -322,6 +323,16 @@ def test_smoke_campaign_success_rate_does_not_drop(tmp_path) -> None:
     summary = json.loads((out / report.SUMMARY_JSON).read_text())
     assert summary["trials"] == 30
     assert summary["success_rate"] >= SMOKE_RATE_MEASURED - SMOKE_RATE_MARGIN, summary
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(900)
+def test_an_l_turn_trial_turns_the_corner() -> None:
+    """Trial 0 of campaigns/l_turn.toml (campaign seed 0): the pair carries the table round
+    the corner to its goal, touching nothing (docs/robustness.md, "L-turn rooms")."""
+    row = run_trial(load_spec(L_TURN), 0, 0).row
+    assert row["l_turn"] == 1.0 and row["collision_ticks"] == 0
+    assert row["success"] == 1, row["failures"]
 
 
 def _ray_cli() -> str:
