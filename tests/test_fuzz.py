@@ -25,6 +25,7 @@ import zenoh
 from common import messages as m
 from common.bus import Bus
 from common.keys import SERVICES
+from services.recorder.analysis import analyse
 from tests.answers import DECODE_REASONS, ErrorLog, assert_ticking, status_of
 from tests.conftest import wait_for
 from tests.deployment import Launched
@@ -60,6 +61,7 @@ def fuzz(run: Launched, per_key: int) -> dict[str, int]:
     known = set(every_key(bus.keys))
     assert set(by_key) <= known, f"inputs outside common/keys.py: {set(by_key) - known}"
     start = errors.mark()
+    before = {s: _errors_counted(bus, s) for s in SERVICES}
     sent: dict[str, int] = {}
     failed_gets: list[str] = []
     for n, key in enumerate(sorted(by_key)):
@@ -76,6 +78,23 @@ def fuzz(run: Launched, per_key: int) -> dict[str, int]:
             sent[key] = sent.get(key, 0) + per_key
     assert not failed_gets, failed_gets[:5]
 
+    # Every payload is answered: each receiving service counts an error per payload (its
+    # status), and publishes it. This listener may miss some of the replies on a loaded
+    # machine (the error key drops towards a congested receiver, docs/architecture.md);
+    # those it gets name the key and a decode refusal, never more than were sent.
+    expected = {s: sum(sent[k] for k in sent if s in by_key[k]) for s in SERVICES}
+    counted = dict.fromkeys(SERVICES, 0)
+
+    def all_counted() -> bool:
+        counted.update({s: _errors_counted(bus, s) - before[s] for s in SERVICES})
+        return all(counted[s] >= expected[s] for s in SERVICES)
+
+    try:
+        wait_for(all_counted, timeout=120, interval=0.5, what="an error for every payload")
+    except AssertionError:
+        raise AssertionError(f"errors counted {counted}, payloads sent {expected}") from None
+    assert all(counted[s] >= expected[s] for s in SERVICES), (counted, expected)
+
     def answered(key: str, service: str) -> int:
         return sum(
             1
@@ -83,22 +102,19 @@ def fuzz(run: Launched, per_key: int) -> dict[str, int]:
             if e.service == service and e.reason.startswith(DECODE_REASONS)
         )
 
-    expected = {(k, s): sent[k] for k in sent for s in by_key[k]}
-    try:
-        wait_for(
-            lambda: all(answered(k, s) >= n for (k, s), n in expected.items()),
-            timeout=120,
-            interval=0.5,
-            what="an error reply for every payload",
-        )
-    except AssertionError:
-        short = {ks: (answered(*ks), n) for ks, n in expected.items() if answered(*ks) < n}
-        raise AssertionError(f"unanswered (got, sent): {short}") from None
-    assert {ks: answered(*ks) for ks in expected} == expected
+    heard = {(k, s): answered(k, s) for k in sent for s in by_key[k]}
+    assert all(heard[(k, s)] <= sent[k] for k, s in heard), heard
+    assert sum(heard.values()) > 0, "no error reply reached this listener"
     assert run.proc.poll() is None, run.log()[-3000:]
     assert_ticking(bus, "simulator", "central_mpc", "robot_agent.1", "robot_agent.2")
     assert all(status_of(bus, s) is not None for s in SERVICES)
     return sent
+
+
+def _errors_counted(bus: Bus, service: str) -> int:
+    status = status_of(bus, service)
+    assert status is not None, f"{service} does not answer its status"
+    return status.counters.get("errors", 0)
 
 
 @pytest.fixture
@@ -112,7 +128,7 @@ def deployment(tmp_path: Path) -> Iterator[Launched]:
             what="the deployment to tick",
         )
         yield run
-        assert run.proc.poll() is None, run.log()[-3000:]
+        assert run.proc.poll() in (None, 0), run.log()[-3000:]  # running, or stopped cleanly
     finally:
         run.close()
 
@@ -131,7 +147,7 @@ def test_tens_of_refused_payloads_on_every_input_are_each_answered_and_all_run_o
 def test_200_refused_payloads_on_every_input_are_each_answered_and_a_goal_is_reached_after(
     deployment: Launched,
 ) -> None:
-    fuzz(deployment, SLOW_PER_KEY)
+    sent = fuzz(deployment, SLOW_PER_KEY)
     bus = deployment.bus
     assert bus is not None
     deployment.keep(bus.keys.truth, m.Truth)
@@ -145,3 +161,14 @@ def test_200_refused_payloads_on_every_input_are_each_answered_and_a_goal_is_rea
         return math.hypot(x - GOAL[0], y - GOAL[1]) < 0.05 and abs(yaw - GOAL[2]) < 0.05
 
     wait_for(reached, timeout=300, interval=0.5, what=f"the table at {GOAL}")
+    # The record holds every refused payload (stored as it came) and an honest loss count.
+    deployment.close()  # Ctrl-C: the recorder finishes its file with the loss count
+    assert deployment.proc.returncode == 0, deployment.log()[-3000:]
+    report = analyse(deployment.mcap())
+    assert not report.truncated and report.lost is not None
+    short = {
+        key: report.keys.get(key, 0)
+        for key in sent
+        if bus.keys.message_type(key) is not None and report.keys.get(key, 0) < SLOW_PER_KEY
+    }
+    assert not short, f"fewer recorded than sent ({SLOW_PER_KEY} each): {short}"
