@@ -101,6 +101,10 @@ class Keys:
     def error(self, service: str) -> str:
         return f"{self.root}/{service}/error"
 
+    def log(self, service: str) -> str:
+        """A service's log lines (:class:`~common.messages.LogLine`)."""
+        return f"{self.root}/{service}/log"
+
     def alive(self, service: str) -> str:
         return f"{self.root}/alive/{service}"
 
@@ -150,5 +154,6 @@ _TYPES: list[tuple[re.Pattern[str], type[m.Message]]] = [
         (r"planner/footsteps", m.PlannerFootsteps),
         (r"[a-z_]+(\.[12])?/error", m.Error),
         (r"[a-z_]+(\.[12])?/params", m.ParamSet),
+        (r"[a-z_]+(\.[12])?/log", m.LogLine),
     ]
 ]

@@ -1,6 +1,10 @@
 """Structured logs: one logfmt line per event on stderr (``t=… level=… service=… msg=… k=v``).
 
-Readable by a person in ``tandem up``'s prefixed output and parseable by a machine.
+Readable by a person in ``tandem up``'s prefixed output and parseable by a machine. A
+:class:`Logger` may also hand each line to a ``sink`` (a service's runtime publishes it on
+``<root>/<service>/log``, where the recorder takes it); a sink that fails is ignored, and
+a line logged while the sink runs (from the sink itself, or a signal handler) is not
+handed to it again.
 """
 
 from __future__ import annotations
@@ -8,6 +12,7 @@ from __future__ import annotations
 import sys
 import threading
 import time
+from collections.abc import Callable
 from typing import TextIO
 
 _LOCK = threading.RLock()
@@ -31,6 +36,9 @@ class Logger:
         self.service = service
         self._stream = stream
         self.level = _LEVELS[level]
+        self.sink: Callable[[str, str], None] | None = None
+        """Called with (level, line) after each line is written; must not block."""
+        self._in_sink = threading.local()
 
     def format(self, level: str, msg: str, **fields: object) -> str:
         """One logfmt line, without its newline."""
@@ -56,6 +64,15 @@ class Logger:
                 # Its reader is gone (the pipe of a killed launcher) or the stream closed: a
                 # log line nobody can read must not stop the service, nor its clean stop.
                 pass
+        sink = self.sink
+        if sink is not None and not getattr(self._in_sink, "busy", False):
+            self._in_sink.busy = True
+            try:
+                sink(level, line)
+            except Exception:  # the bus may be closing: the line is on stderr anyway
+                pass
+            finally:
+                self._in_sink.busy = False
 
     def debug(self, msg: str, **fields: object) -> None:
         self.log("debug", msg, **fields)

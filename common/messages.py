@@ -19,6 +19,11 @@ units, and :func:`json_schema` and :func:`decode` need the whole set in one plac
 
 from __future__ import annotations
 
+import ast
+import functools
+import inspect
+import itertools
+import textwrap
 from typing import Annotated, Any, Literal, TypeVar
 
 import msgspec
@@ -94,6 +99,7 @@ class Stop(Message, kw_only=True):
     """``tandem/cmd/stop``: stop walking and hold (any JSON object, e.g. ``{}``)."""
 
     reason: Reason = "user"
+    """Why, plain text (logged, and in the robots' states)."""
     header: Header | None = None
 
 
@@ -101,6 +107,7 @@ class Resume(Message, kw_only=True):
     """``tandem/cmd/resume``: resume after a stop."""
 
     reason: Reason = "user"
+    """Why, plain text (logged)."""
     header: Header | None = None
 
 
@@ -124,6 +131,7 @@ class PushCmd(Message, kw_only=True):
     fy: Float = 0.0
     """N, world frame."""
     duration_s: Annotated[float, Meta(gt=0.0, le=10.0)]
+    """How long the force acts, s."""
     header: Header | None = None
 
 
@@ -140,6 +148,7 @@ class DropoutCmd(Message, kw_only=True):
 
     robot: RobotId
     ticks: Annotated[int, Meta(ge=1, le=10_000)]
+    """How long the sensors stay silent, ticks (T = 1/60 s)."""
     header: Header | None = None
 
 
@@ -157,7 +166,9 @@ class Clock(Message, kw_only=True):
 
     header: Header
     mode: Literal["lockstep", "realtime"]
+    """Lockstep (waits for every command) or real time (ticks on the wall clock)."""
     deadline_misses: Tick = 0
+    """Ticks whose commands missed their deadline so far, count (real time only)."""
     sensing: Annotated[list[bool], Meta(min_length=2, max_length=2)] = msgspec.field(
         default_factory=lambda: [True, True]
     )
@@ -196,11 +207,11 @@ class RobotTruth(Message, kw_only=True):
     com: Vec3
     """True CoM position, m, world."""
     com_vel: Vec3
-    """m/s."""
+    """True CoM velocity, m/s, world."""
     com_acc: Vec3
-    """m/s²."""
+    """True CoM acceleration, m/s², world."""
     yaw: Float
-    """Torso heading, rad."""
+    """Torso heading about z, rad, world."""
     hands: Annotated[list[Vec3], Meta(max_length=2)]
     """Left, right hand positions, m, world."""
     hand_force: Vec3
@@ -212,7 +223,7 @@ class RobotTruth(Message, kw_only=True):
     support_polygon: Annotated[list[Vec2], Meta(max_length=MAX_ENTRIES)]
     """Convex hull of the feet in contact, m, world."""
     feet: Annotated[list[Vec3], Meta(max_length=2)]
-    """Left, right foot x, y, yaw."""
+    """Left, right foot centre x, y (m) and heading (rad), world."""
 
 
 class Truth(Message, kw_only=True):
@@ -220,8 +231,9 @@ class Truth(Message, kw_only=True):
 
     header: Header
     robots: Annotated[list[RobotTruth], Meta(min_length=2, max_length=2)]
+    """Robot 1's then robot 2's true state (world frame)."""
     table: Vec3
-    """Table centre x, y, yaw."""
+    """Table centre x, y (m) and heading of the carrying axis (rad), world."""
     payload: NonNeg
     """Mass on the table, kg."""
     carried_mass: NonNeg
@@ -241,9 +253,11 @@ class Footstep(Message, kw_only=True):
     x: Float
     """Foot centre, m, world."""
     y: Float
+    """Foot centre, m, world."""
     yaw: Float
-    """rad."""
+    """Foot heading, rad, world."""
     side: Literal["left", "right"]
+    """Which foot."""
     t_start: Float
     """Sim time the foot lands / support starts, s."""
     t_end: Float
@@ -256,7 +270,9 @@ class Footsteps(Message, kw_only=True):
     header: Header
     robot: RobotId
     steps: Annotated[list[Footstep], Meta(max_length=10_000)]
+    """The footsteps from now on, in order (world frame, sim times)."""
     fsm_state: Annotated[int, Meta(ge=1, le=5)] = 1
+    """Synchronization FSM state (Fig. 7), 1 to 5."""
     modified: bool = False
     """Steps were changed by the synchronization FSM."""
 
@@ -269,7 +285,7 @@ class RobotState(Message, kw_only=True):
     com: Vec3
     """Estimated CoM x, y (m) and yaw (rad), world (odometry)."""
     com_vel: Vec2
-    """m/s."""
+    """Estimated CoM velocity x, y, m/s, world (odometry)."""
     com_reference: Vec2 | None = None
     """The CoM reference this robot's base holds (``Sensors.com_reference``), m, world: a
     restarted central MPC continues from it (:meth:`CentralMpc.start_from_references`)."""
@@ -288,7 +304,9 @@ class RobotState(Message, kw_only=True):
     mass_share_std: NonNeg
     """1-sigma uncertainty of ``mass_share``, kg."""
     fsm_state: Annotated[int, Meta(ge=1, le=5)]
+    """Synchronization FSM state (Fig. 7), 1 to 5."""
     walking: bool
+    """The robot is stepping (not standing or held)."""
     reason: Text = ""
     """Why it is not walking (partner lost, stop command, ...)."""
     stop_requested: Text = ""
@@ -324,7 +342,9 @@ class ComCmd(Message, kw_only=True):
     com: Vec2
     """CoM x, y, m, world."""
     com_vel: Vec2
+    """CoM velocity x, y at the end of the tick, m/s, world."""
     com_acc: Vec2
+    """CoM acceleration x, y at the end of the tick, m/s², world."""
     yaw: Float
     """Torso heading to hold, rad."""
     safe_stop: bool = False
@@ -352,10 +372,13 @@ class MpcPlan(Message, kw_only=True):
     delta_xc: Float
     """Δx_c = x_c2 − x_c1 − L now, m."""
     solve_time_s: NonNeg
+    """Wall time the QP solve took, s."""
     status: Name
+    """The solver's status word (``solved``, ``closed_form``, ``hold``, ...)."""
     mass: NonNeg
     """Carried mass the model uses, kg."""
     safe_stop: bool = False
+    """True while the MPC holds (an input stale or lost, a failed solve)."""
 
 
 # -- planner ---------------------------------------------------------------------------------
@@ -370,7 +393,9 @@ class Path(Message, kw_only=True):
     cost_s: NonNeg
     """Path cost: its duration at the pair's speed, s."""
     expansions: Annotated[int, Meta(ge=0, le=2**62)]
+    """Lattice nodes the search expanded, count."""
     goal: Goal
+    """The goal this path reaches (world frame)."""
 
 
 class PlannerFootsteps(Message, kw_only=True):
@@ -378,13 +403,16 @@ class PlannerFootsteps(Message, kw_only=True):
 
     header: Header
     robots: Annotated[list[Footsteps], Meta(min_length=2, max_length=2)]
+    """Robot 1's then robot 2's nominal footsteps (world frame)."""
 
 
 class PlanRequest(Message, kw_only=True):
     """Payload of a get on ``tandem/planner/plan`` (or the selector ``?x=..;y=..;yaw=..``)."""
 
     x: Float
+    """Goal of the object's centre, m, world."""
     y: Float
+    """Goal of the object's centre, m, world."""
     yaw: Angle = 0.0
     """rad (the planner wraps it to [-π, π))."""
     start: Vec3 | None = None
@@ -398,11 +426,17 @@ class Status(Message, kw_only=True):
     """Reply of ``tandem/<service>/status``."""
 
     service: Name
+    """The replying service."""
     uptime_s: NonNeg
+    """Wall time since the service started, s."""
     tick: Tick
+    """The tick the service is at (T = 1/60 s)."""
     counters: Annotated[dict[Name, int], Meta(max_length=1024)]
+    """Event counts by name (messages received, errors, ...)."""
     last_error: Text = ""
+    """The newest refusal or failure, plain text."""
     state: Name = "running"
+    """``starting``, ``running``, ``stopping``, ``stopped`` or a service's own."""
     inputs: Annotated[list[Annotated[str, Meta(max_length=512)]], Meta(max_length=256)] = []
     """The keys whose payloads this service validates (its subscriptions and queryables)."""
 
@@ -412,9 +446,23 @@ class Error(Message, kw_only=True):
 
     header: Header
     service: Name
+    """The service that refused the input."""
     key: Annotated[str, Meta(max_length=512)]
+    """The key expression the refused input came on."""
     reason: Text
+    """Why it was refused: the field and the limit, plain text."""
     payload_excerpt: Annotated[str, Meta(max_length=256)] = ""
+    """The first 200 bytes of the refused payload, as text."""
+
+
+class LogLine(Message, kw_only=True):
+    """``tandem/<service>/log``: one line of a service's log (:mod:`common.logs`)."""
+
+    header: Header
+    level: Literal["debug", "info", "warning", "error"]
+    """Severity."""
+    line: Text
+    """The logfmt line as written on stderr (``t=… level=… service=… msg=… k=v``)."""
 
 
 class ParamSet(Message, kw_only=True):
@@ -432,9 +480,11 @@ class Params(Message, kw_only=True):
     """Reply of a get on ``tandem/<service>/params``."""
 
     service: Name
+    """The replying service."""
     values: dict[str, Any]
     """The scenario (:func:`common.config.scenario_to_dict`)."""
     writable: Annotated[list[Name], Meta(max_length=MAX_ENTRIES)]
+    """The parameters a put on ``…/params`` may change, dotted names."""
 
 
 # -- codec -----------------------------------------------------------------------------------
@@ -475,9 +525,49 @@ def decode(payload: bytes | bytearray | memoryview, kind: type[M]) -> M:
     return msg
 
 
+@functools.cache
+def field_docs(kind: type[Message]) -> dict[str, str]:
+    """Each field's docstring (the string literal under it in the class body), by name."""
+    tree = ast.parse(textwrap.dedent(inspect.getsource(kind)))
+    body = tree.body[0].body  # type: ignore[attr-defined]
+    docs: dict[str, str] = {}
+    for node, after in itertools.pairwise(body):
+        if (
+            isinstance(node, ast.AnnAssign)
+            and isinstance(node.target, ast.Name)
+            and isinstance(after, ast.Expr)
+            and isinstance(after.value, ast.Constant)
+            and isinstance(after.value.value, str)
+        ):
+            docs[node.target.id] = " ".join(after.value.value.split())
+    return docs
+
+
+SHARED_DOCS = {
+    "header": "Sender, sim time of its tick (s), tick (T = 1/60 s) and sequence number.",
+    "robot": "Robot number, 1 or 2.",
+}
+"""Descriptions of fields that many messages share, where their class says nothing."""
+
+
 def json_schema(kind: type[Message]) -> dict:
-    """The JSON Schema of one message type (self-contained, with ``$defs``)."""
-    return msgspec.json.schema(kind)
+    """The JSON Schema of one message type (self-contained, with ``$defs``).
+
+    Each property's ``description`` is its field's docstring (units and frames), followed by
+    the constraint its type states, if any (``finite float, |x| <= 1e9``).
+    """
+    schema = msgspec.json.schema(kind)
+    for name, definition in schema.get("$defs", {}).items():
+        struct = globals().get(name)
+        if not (isinstance(struct, type) and issubclass(struct, Message)):
+            continue
+        docs = field_docs(struct)
+        for field_name, prop in definition.get("properties", {}).items():
+            doc = docs.get(field_name) or SHARED_DOCS.get(field_name)
+            if doc:
+                known = prop.get("description")
+                prop["description"] = f"{doc} ({known})" if known else doc
+    return schema
 
 
 def clip_text(text: str, limit: int = TEXT_MAX) -> str:

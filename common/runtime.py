@@ -20,6 +20,11 @@ SIGINT/SIGTERM set :attr:`Service.stop_event` at once and bound the stop
 (:mod:`common.stopping`); :meth:`close` (also on ``with`` exit) undeclares everything after
 in-flight handlers have returned.
 
+Every log line at ``info`` or above also goes out on ``<root>/<name>/log``
+(:class:`~common.messages.LogLine`, stamped with the service's sim time), at most
+:data:`LOG_RATE` lines a second (a burst of :data:`LOG_BURST`); lines over that are counted
+(``log_dropped``), and stderr still has every one.
+
 A service off the control loop (the recorder, the planner) is made with ``background=True``:
 it lowers its own CPU priority (:data:`BACKGROUND_NICENESS`) before any of its threads exist,
 so on a machine with few cores the simulator, the agents and the MPC run first and it catches
@@ -49,6 +54,46 @@ M = TypeVar("M", bound=m.Message)
 
 BACKGROUND_NICENESS = 10
 """Niceness a background service adds to its own (Linux: every thread it creates later)."""
+
+
+LOG_RATE = 50.0
+"""Log lines a second a service publishes on ``<root>/<name>/log``, on average."""
+LOG_BURST = 200
+"""Log lines a service may publish at once before :data:`LOG_RATE` applies."""
+
+
+class LogChannel:
+    """A logger's sink: each line at ``info`` or above on ``<root>/<name>/log``, bounded.
+
+    Never blocks: a line that arrives while another is being published (another thread, a
+    signal handler on this one) or beyond the rate is dropped and counted.
+    """
+
+    def __init__(self, svc: Service) -> None:
+        self._svc = svc
+        self._pub = svc.bus.publisher(svc.keys.log(svc.name), m.LogLine)
+        self._lock = threading.Lock()
+        self._tokens = float(LOG_BURST)
+        self._last = time.monotonic()
+
+    def __call__(self, level: str, line: str) -> None:
+        if level == "debug":
+            return
+        if not self._lock.acquire(blocking=False):
+            self._svc.counters["log_dropped"] += 1
+            return
+        try:
+            now = time.monotonic()
+            self._tokens = min(LOG_BURST, self._tokens + (now - self._last) * LOG_RATE)
+            self._last = now
+            if self._tokens < 1.0:
+                self._svc.counters["log_dropped"] += 1
+                return
+            self._tokens -= 1.0
+            header = self._pub.header(self._svc._clock_stamp, self._svc.tick)
+            self._pub.put(m.LogLine(header=header, level=level, line=m.clip_text(line)))
+        finally:
+            self._lock.release()
 
 
 class Service:
@@ -93,6 +138,7 @@ class Service:
         self._signal_reason = ""
         """Why a signal stopped the service ("" if none did)."""
         self._signals = StopSignals(self.stop_event, self.log, self._on_signal)
+        self.log.sink = LogChannel(self)
 
     # -- lifecycle ---------------------------------------------------------------------------
 
@@ -137,6 +183,7 @@ class Service:
         with self._inflight_done:
             self._inflight_done.wait_for(lambda: self._inflight == 0, timeout=5.0)
         self.state = "stopped"
+        self.log.sink = None
         self.bus.close()
         if threading.current_thread() is threading.main_thread():
             self._signals.uninstall()

@@ -8,8 +8,12 @@ Layout (the Foxglove convention, so Foxglove Studio and the ``mcap`` CLI read it
 - one *schema* per message type: name ``tandem.<Type>``, encoding ``jsonschema``, data its
   JSON Schema (:func:`common.messages.json_schema`); keys that are not tandem's get no schema;
 - one *channel* per key expression, message encoding ``json``;
-- ``log_time`` = wall clock at reception, ``publish_time`` = the header's sim time (ns) when
-  the payload has a readable header, else ``log_time``;
+- ``log_time`` = run time (the header's sim time, kept going forward across simulator
+  resets: :mod:`services.recorder.timeline`), so viewers' default timeline is sim time;
+  ``publish_time`` = the wall clock at reception;
+- extra channels derived from the JSON ones (:mod:`services.recorder.extra`: Foxglove
+  protobuf, ROS 2 CDR) on the same times; a failure to derive one is counted
+  (``extra_errors:<name>``), never raised;
 - attachments: the scenario and the robot model; metadata ``tandem`` (versions, command
   line) at start and ``loss`` (:meth:`services.recorder.loss.LossCounter.metadata`) at the
   close of each file;
@@ -39,8 +43,10 @@ from mcap.writer import CompressionType, Writer
 
 from common import messages as m
 from common.keys import Keys
+from services.recorder.extra import Derived, ExtraChannels
 from services.recorder.loss import LossCounter
 from services.recorder.segments import segment_path
+from services.recorder.timeline import RunClock
 
 HEADER_READ_LIMIT = 1 << 20
 """Largest payload whose header is read for ``publish_time``, bytes."""
@@ -84,8 +90,16 @@ class RunWriter:
         chunk_size: int = 1 << 20,
         split_s: float | None = None,
         split_bytes: int | None = None,
+        extras: tuple[ExtraChannels, ...] = (),
     ) -> None:
         self.run = run
+        self.extras = extras
+        self._extra_kinds = frozenset().union(*(e.kinds for e in extras)) if extras else frozenset()
+        self.extra_errors: dict[str, int] = {}
+        """Messages per extra set that could not be derived (the JSON ones are written)."""
+        self.extra_count: dict[str, int] = {}
+        """Messages written per extra set."""
+        self.clock = RunClock()
         self.keys = keys
         self.metadata = metadata or {}
         self.attachments = attachments or {}
@@ -117,6 +131,10 @@ class RunWriter:
         self._writer.start(profile="", library="tandem-recorder")
         self._schemas: dict[type, int] = {}
         self._channels: dict[str, int] = {}
+        self._extra_schemas: dict[tuple[str, str], int] = {}
+        self._extra_channels: dict[tuple[str, str], int] = {}
+        for extra in self.extras:
+            extra.on_file()
         self._opened_at = time.monotonic()
         self._last_flush = self._opened_at
         if self.metadata:
@@ -155,13 +173,14 @@ class RunWriter:
         self,
         key: str,
         payload: bytes,
-        log_time_ns: int,
+        wall_time_ns: int,
         source: str | None = None,
         seq: int | None = None,
         *,
         own: bool = False,
     ) -> None:
-        """Record one message; ``source``/``seq`` (zenoh source info) count the losses.
+        """Record one message received at ``wall_time_ns`` (the wall clock, ns);
+        ``source``/``seq`` (zenoh source info) count the losses.
 
         ``own``: a record the recorder makes itself (liveliness), not a sample to check.
         """
@@ -169,20 +188,66 @@ class RunWriter:
             self._roll()
         if not own:
             self.loss.observe(key, source, seq)
-        publish_time = header_stamp_ns(payload)
-        if publish_time is None:
-            publish_time = log_time_ns
-            if self.keys.message_type(key) is not None:
-                self.unreadable[key] = self.unreadable.get(key, 0) + 1
+        kind = self.keys.message_type(key)
+        stamp = header_stamp_ns(payload)
+        if stamp is None and kind is not None:
+            self.unreadable[key] = self.unreadable.get(key, 0) + 1
+        if kind is m.Clock and stamp is not None:
+            log_time = self.clock.on_clock(stamp)
+        else:
+            log_time = self.clock.at(stamp)
         self._writer.add_message(
             channel_id=self._channel(key),
-            log_time=log_time_ns,
-            publish_time=publish_time,
+            log_time=log_time,
+            publish_time=wall_time_ns,
             data=payload,
             sequence=self.count & 0xFFFFFFFF,
         )
         self.count += 1
+        if kind in self._extra_kinds and stamp is not None:
+            self._write_extras(key, kind, payload, log_time, wall_time_ns)
         self.maybe_flush()
+
+    def _write_extras(
+        self, key: str, kind: type[m.Message], payload: bytes, log_time: int, wall_time: int
+    ) -> None:
+        """The extra channels' messages for one JSON message (already written)."""
+        try:
+            msg = m.decode(payload, kind)
+        except m.DecodeError:
+            return  # not a valid message: the JSON channel has it as it came
+        for extra in self.extras:
+            if kind not in extra.kinds:
+                continue
+            try:
+                derived = list(extra.derive(key, msg, log_time))
+            except Exception:  # a view must never cost the record
+                self.extra_errors[extra.name] = self.extra_errors.get(extra.name, 0) + 1
+                continue
+            for d in derived:
+                self._write_derived(extra, d, log_time, wall_time)
+
+    def _write_derived(self, extra: ExtraChannels, d: Derived, log_time: int, wall: int) -> None:
+        channel = self._extra_channels.get((extra.name, d.topic))
+        if channel is None:
+            schema_id = self._extra_schemas.get((extra.name, d.schema))
+            if schema_id is None:
+                schema_id = self._writer.register_schema(
+                    name=d.schema, encoding=extra.schema_encoding, data=extra.schema(d.schema)
+                )
+                self._extra_schemas[(extra.name, d.schema)] = schema_id
+            channel = self._writer.register_channel(
+                topic=d.topic, message_encoding=extra.message_encoding, schema_id=schema_id
+            )
+            self._extra_channels[(extra.name, d.topic)] = channel
+        self._writer.add_message(
+            channel_id=channel,
+            log_time=log_time if d.log_time_ns is None else d.log_time_ns,
+            publish_time=wall,
+            data=d.data,
+            sequence=self.count & 0xFFFFFFFF,
+        )
+        self.extra_count[extra.name] = self.extra_count.get(extra.name, 0) + 1
 
     def _split_due(self) -> bool:
         if self.split_s and time.monotonic() - self._opened_at >= self.split_s:
@@ -213,6 +278,9 @@ class RunWriter:
                 "messages": str(self.count),
                 "final": str(final).lower(),
                 **{f"unreadable:{k}": str(v) for k, v in sorted(self.unreadable.items())},
+                **{f"extra_messages:{k}": str(v) for k, v in sorted(self.extra_count.items())},
+                **{f"extra_errors:{k}": str(v) for k, v in sorted(self.extra_errors.items())},
+                "resets": str(self.clock.resets),
             },
         )
         self._writer.finish()

@@ -1,7 +1,11 @@
 """The recorder: every message under ``<root>/**`` into one MCAP per run, and into Rerun.
 
-``tandem record --out runs/ [--split-s S] [--split-mb MB] [--rerun spawn|connect URL|serve|save
-FILE|none]``
+``tandem record --out runs/ [--split-s S] [--split-mb MB] [--no-foxglove] [--ros2] [--rerun
+spawn|connect URL|serve|save FILE|none]``
+
+Besides the JSON channels (the record), the file carries Foxglove's well-known schemas
+(:mod:`services.recorder.foxglove`, on by default) and, with ``--ros2``, ROS 2 standard
+types in CDR (:mod:`services.recorder.ros2`), derived as each message is written.
 
 Samples wait in zenoh's own FIFO (no Python runs on zenoh's receiving thread per message;
 a full FIFO holds up this session, and the router drops what it cannot queue for it, which
@@ -41,7 +45,9 @@ import zenoh
 
 from common import config as cfg
 from common import messages as m
+from common.keys import Keys
 from common.runtime import Service
+from services.recorder.extra import ExtraChannels
 from services.recorder.mcap_run import RunWriter
 from services.recorder.rerun_sink import (
     DEFAULT_GRPC_PORT,
@@ -53,7 +59,19 @@ from services.recorder.rerun_sink import (
 from services.recorder.segments import new_run_stem
 
 ROBOT_MODEL = Path(__file__).resolve().parents[2] / "common" / "assets" / "robot.xml"
-_PACKAGES = ("tandem", "eclipse-zenoh", "mujoco", "pin", "piqp", "rerun-sdk", "mcap", "msgspec")
+_PACKAGES = (
+    "tandem",
+    "eclipse-zenoh",
+    "mujoco",
+    "pin",
+    "piqp",
+    "rerun-sdk",
+    "mcap",
+    "msgspec",
+    "foxglove-schemas-protobuf",
+    "protobuf",
+    "rosbags",
+)
 
 
 def versions() -> dict[str, str]:
@@ -96,7 +114,35 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
     parser.add_argument(
         "--split-mb", type=_positive, help="start a new segment once the current one has MB MiB"
     )
+    parser.add_argument(
+        "--foxglove",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="also write Foxglove well-known schemas (protobuf): TF, 3D scene, poses, logs",
+    )
+    parser.add_argument(
+        "--ros2",
+        action=argparse.BooleanOptionalAction,
+        default=False,
+        help="also write ROS 2 standard types (CDR): /tf, /clock, /rosout, sensors, markers",
+    )
     return parser
+
+
+def extra_channels(
+    args: argparse.Namespace, keys: Keys, scenario: cfg.Scenario | None
+) -> tuple[ExtraChannels, ...]:
+    """The derived channel sets the flags ask for."""
+    out: list[ExtraChannels] = []
+    if getattr(args, "foxglove", False):
+        from services.recorder.foxglove import FoxgloveChannels
+
+        out.append(FoxgloveChannels(keys, scenario))
+    if getattr(args, "ros2", False):
+        from services.recorder.ros2 import Ros2Channels
+
+        out.append(Ros2Channels(keys, scenario))
+    return tuple(out)
 
 
 SAMPLE_QUEUE = 1 << 16
@@ -140,6 +186,7 @@ class Recorder:
             flush_interval_s=args.flush_interval,
             split_s=args.split_s,
             split_bytes=split_bytes,
+            extras=extra_channels(args, svc.keys, svc.scenario),
         )
         self.path = self.writer.path
         target = RerunTarget.parse(args.rerun, args.grpc_port, args.web_port)
@@ -277,6 +324,8 @@ class Recorder:
             messages=self.writer.count,
             lost=loss.total_lost,
             unchecked=loss.total_unchecked,
+            **{f"{k}_messages": v for k, v in sorted(self.writer.extra_count.items())},
+            **{f"{k}_errors": v for k, v in sorted(self.writer.extra_errors.items())},
         )
         for name, count in sorted(loss.lost.items()):
             if count:
