@@ -44,6 +44,11 @@ class Keys:
     def resume(self) -> str:
         return f"{self.root}/cmd/resume"
 
+    @property
+    def replay_cmd(self) -> str:
+        """Pause / resume a running ``tandem replay --to-bus``."""
+        return f"{self.root}/cmd/replay"
+
     def sim_cmd(self, name: str) -> str:
         """One of :data:`SIM_COMMANDS`."""
         return f"{self.root}/cmd/sim/{name}"
@@ -137,6 +142,7 @@ _TYPES: list[tuple[re.Pattern[str], type[m.Message]]] = [
         (r"cmd/goal", m.Goal),
         (r"cmd/stop", m.Stop),
         (r"cmd/resume", m.Resume),
+        (r"cmd/replay", m.ReplayCmd),
         (r"cmd/sim/slip", m.SlipCmd),
         (r"cmd/sim/push", m.PushCmd),
         (r"cmd/sim/payload", m.PayloadCmd),

@@ -152,6 +152,14 @@ class DropoutCmd(Message, kw_only=True):
     header: Header | None = None
 
 
+class ReplayCmd(Message, kw_only=True):
+    """``tandem/cmd/replay``: pause, resume or toggle a running ``tandem replay --to-bus``."""
+
+    action: Literal["pause", "resume", "toggle"]
+    """What the player does: stop putting messages (its clock stands), go on, or switch."""
+    header: Header | None = None
+
+
 class ResetCmd(Message, kw_only=True):
     """``tandem/cmd/sim/reset``: back to the scenario's start."""
 

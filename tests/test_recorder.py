@@ -110,7 +110,8 @@ def test_run_file_has_schemas_attachments_and_metadata(bus_env: BusEnv, tmp_path
         assert "--out" in metadata["tandem"]["command_line"]
         assert metadata["loss"]["total_lost"] == "0"
         _, _, message = next(iter(reader.iter_messages(topics=[channel.topic])))
-        assert message.publish_time == int(0.5e9)
+        assert message.log_time == int(0.5e9)  # run time: the header's sim time
+        assert abs(message.publish_time - time.time_ns()) < 60e9  # the wall clock
 
 
 def test_a_second_run_never_overwrites_the_first(bus_env: BusEnv, tmp_path: Path) -> None:
@@ -211,7 +212,8 @@ def test_replay_to_bus_reproduces_keys_payloads_and_order(
     bus_env: BusEnv, recorded_run: Path
 ) -> None:
     recorded, _ = read_run(recorded_run)
-    expected = [(x.key, x.payload) for x in recorded if "/alive/" not in x.key]
+    # the run also holds the recorder's own log lines (<root>/recorder/log), not replayed here
+    expected = [(x.key, x.payload) for x in recorded if "/robot/" in x.key]
     heard: list[tuple[str, bytes]] = []
     lock = threading.Lock()
 

@@ -69,7 +69,7 @@ def header_stamp_ns(payload: bytes) -> int | None:
         stamped = _STAMPED.decode(payload)
     except Exception:  # malformed, foreign, or nested past msgspec's recursion limit
         return None
-    return None if stamped.header is None else int(stamped.header.stamp * 1e9)
+    return None if stamped.header is None else round(stamped.header.stamp * 1e9)
 
 
 class RunWriter:

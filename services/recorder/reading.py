@@ -1,22 +1,18 @@
 """Read a recorded run back, including one whose recorder was killed (no summary, cut chunk).
 
-The records are streamed in file order with :class:`mcap.stream_reader.StreamReader`, so a
-missing summary is no obstacle; a truncated last record ends the stream quietly and
+The records are read in file order (:mod:`services.recorder.mcap_scan`), so a missing
+summary is no obstacle; a truncated last record ends the pass quietly and
 :attr:`RunContents.truncated` says so. A run written as segments is read whole from the path
 of any of its segments (:func:`services.recorder.segments.segments_of`).
 """
 
 from __future__ import annotations
 
-import struct
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from mcap.exceptions import McapError
-from mcap.records import Attachment, Channel, Footer, Message, Metadata, Schema
-from mcap.stream_reader import StreamReader
-
+from services.recorder.mcap_scan import Scan, scan_file
 from services.recorder.segments import segments_of
 
 
@@ -41,59 +37,56 @@ class RunContents:
     """A file ends without a footer (its writer was killed)."""
     files: list[Path] = field(default_factory=list)
     """The files read, in order (the segments of a split run)."""
+    encodings: dict[str, str] = field(default_factory=dict)
+    """Each topic's message encoding (``json``, ``protobuf``, ``cdr``)."""
+    schema_encodings: dict[str, str] = field(default_factory=dict)
+    """Each schema's encoding (``jsonschema``, ``protobuf``, ``ros2msg``)."""
 
 
-def iter_run(path: Path, contents: RunContents | None = None) -> Iterator[RecordedMessage]:
+def iter_run(
+    path: Path, contents: RunContents | None = None, topics: Callable[[str], bool] | None = None
+) -> Iterator[RecordedMessage]:
     """The run's messages in file order (every segment); fills ``contents`` as it goes.
 
-    Metadata of a later segment replaces an earlier one's of the same name.
+    Metadata of a later segment replaces an earlier one's of the same name. ``topics``: only
+    the channels whose topic it accepts.
     """
     contents = contents if contents is not None else RunContents()
     for file in segments_of(path):
-        yield from iter_file(file, contents)
+        yield from iter_file(file, contents, topics)
 
 
-def iter_file(path: Path, contents: RunContents | None = None) -> Iterator[RecordedMessage]:
-    """Messages of one file in file order; fills ``contents`` (attachments, metadata)."""
+def iter_file(
+    path: Path, contents: RunContents | None = None, topics: Callable[[str], bool] | None = None
+) -> Iterator[RecordedMessage]:
+    """Messages of one file in file order; fills ``contents`` (attachments, metadata).
+
+    ``topics``: only the messages of channels whose topic it accepts (all by default).
+    """
     contents = contents if contents is not None else RunContents()
     contents.files.append(path)
-    schemas: dict[int, Schema] = {}
-    channels: dict[int, Channel] = {}
-    footer_seen = False
-    with open(path, "rb") as f:
-        reader = StreamReader(f, validate_crcs=False)
-        records = reader.records
-        while True:
-            try:
-                record = next(records)
-            except StopIteration:
-                break
-            except (McapError, EOFError, struct.error, ValueError) as exc:
-                # A chunk cut by a kill: what came before it is intact.
-                del exc
-                break
-            if isinstance(record, Schema):
-                schemas[record.id] = record
-                contents.schemas[record.name] = record.data
-            elif isinstance(record, Channel):
-                channels[record.id] = record
-            elif isinstance(record, Message):
-                channel = channels[record.channel_id]
-                schema = schemas.get(channel.schema_id)
-                yield RecordedMessage(
-                    key=channel.topic,
-                    payload=record.data,
-                    log_time_ns=record.log_time,
-                    publish_time_ns=record.publish_time,
-                    schema=schema.name if schema else "",
-                )
-            elif isinstance(record, Attachment):
-                contents.attachments[record.name] = record.data
-            elif isinstance(record, Metadata):
-                contents.metadata[record.name] = dict(record.metadata)
-            elif isinstance(record, Footer):
-                footer_seen = True
-    contents.truncated = contents.truncated or not footer_seen
+    scan = Scan({}, {}, contents.attachments, contents.metadata)
+    wanted: dict[int, bool] = {}
+
+    def take(channel: int) -> bool:
+        ok = wanted.get(channel)
+        if ok is None:
+            ok = wanted[channel] = topics is None or topics(scan.channels[channel].topic)
+        return ok
+
+    topic_of: dict[int, tuple[str, str]] = {}
+    for channel, log_time, publish_time, data in scan_file(path, scan, take):
+        named = topic_of.get(channel)
+        if named is None:
+            record = scan.channels[channel]
+            schema = scan.schemas.get(record.schema_id)
+            named = topic_of[channel] = (record.topic, schema.name if schema else "")
+            contents.encodings[record.topic] = record.message_encoding
+            if schema is not None:
+                contents.schemas[schema.name] = schema.data
+                contents.schema_encodings[schema.name] = schema.encoding
+        yield RecordedMessage(named[0], data, log_time, publish_time, named[1])
+    contents.truncated = contents.truncated or not scan.complete
 
 
 def read_run(path: Path) -> tuple[list[RecordedMessage], RunContents]:
@@ -121,11 +114,11 @@ def recover(path: Path, out: Path) -> int:
         for msg in iter_file(path, contents):
             if msg.schema and msg.schema not in schema_ids:
                 schema_ids[msg.schema] = writer.register_schema(
-                    msg.schema, "jsonschema", contents.schemas[msg.schema]
+                    msg.schema, contents.schema_encodings[msg.schema], contents.schemas[msg.schema]
                 )
             if msg.key not in channel_ids:
                 channel_ids[msg.key] = writer.register_channel(
-                    msg.key, "json", schema_ids.get(msg.schema, 0)
+                    msg.key, contents.encodings[msg.key], schema_ids.get(msg.schema, 0)
                 )
             writer.add_message(
                 channel_ids[msg.key], msg.log_time_ns, msg.payload, msg.publish_time_ns, count

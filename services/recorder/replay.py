@@ -1,32 +1,52 @@
 """Replay a recorded run: to Rerun (``--rrd``, ``--spawn``, ``--serve``) or back onto the bus.
 
-``tandem replay RUN.mcap --rrd OUT.rrd`` converts with the same mapping the live recorder
-uses (:mod:`services.recorder.rerun_mapping`). ``--to-bus [--rate R] [--loop] [--topics REGEX]``
-republishes every message on its key at the recorded pace (``log_time``), like
-``ros2 bag play``, so any service can be re-run against recorded inputs. Files whose
-recorder was killed (no summary) replay up to their last complete chunk.
+``tandem replay RUN.mcap --rrd OUT.rrd`` draws the scene the live recorder draws
+(:mod:`services.recorder.rerun_mapping`), sent as columns (:mod:`services.recorder.rerun_batch`),
+with a progress line on stderr. ``--serve`` starts Rerun's own server (the ``rerun`` CLI,
+bound to 127.0.0.1 unless ``--bind`` says otherwise), sends it the run, prints the viewer's
+URL and keeps the recording there until Ctrl-C, so a browser opened any time later gets it.
+``--to-bus [--rate R] [--start S] [--end S] [--loop] [--topics REGEX] [--no-clock]``
+republishes every message on its key at the recorded pace of run time
+(:mod:`services.recorder.bus_player`), like ``ros2 bag play``; the space bar (on a terminal)
+or a put on ``<root>/cmd/replay`` (``{"action": "pause"|"resume"|"toggle"}``) pauses and
+resumes it. Files whose recorder was killed (no summary) replay up to their last complete
+chunk.
 """
 
 from __future__ import annotations
 
 import argparse
-import re
+import shutil
 import signal
+import subprocess
+import sys
 import time
+import urllib.parse
 from pathlib import Path
 
 from common import config as cfg
+from common import messages as m
 from common.bus import Bus, BusConfig
 from common.keys import Keys, root_from_env
 from common.logs import get_logger
+from common.net import port_open
+from services.recorder.bus_player import Player, keyboard
 from services.recorder.reading import RunContents, iter_run, read_run, recover
+from services.recorder.rerun_batch import ColumnLogger
+from services.recorder.rerun_mapping import RerunMapper
 from services.recorder.rerun_sink import (
     DEFAULT_GRPC_PORT,
     DEFAULT_WEB_PORT,
     RerunTarget,
-    RerunWorker,
     open_stream,
 )
+
+DRAWN = frozenset(
+    {m.Truth, m.RobotState, m.MpcPlan, m.Path, m.Footsteps, m.PlannerFootsteps, m.Error}
+)
+"""The message types the Rerun scene draws (the rest are not decoded)."""
+PROGRESS_EVERY_S = 1.0
+"""A progress line on stderr at most this often, wall s."""
 
 
 def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.ArgumentParser:
@@ -35,9 +55,19 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
     out = parser.add_argument_group("to Rerun")
     out.add_argument("--rrd", type=Path, help="write an .rrd file")
     out.add_argument("--spawn", action="store_true", help="spawn a Rerun viewer")
-    out.add_argument("--serve", action="store_true", help="serve gRPC + the web viewer")
+    out.add_argument(
+        "--serve", action="store_true", help="serve the run to web viewers until Ctrl-C"
+    )
     out.add_argument("--grpc-port", type=int, default=DEFAULT_GRPC_PORT)
     out.add_argument("--web-port", type=int, default=DEFAULT_WEB_PORT)
+    out.add_argument(
+        "--bind", default="127.0.0.1", help="--serve: address to listen on (default 127.0.0.1)"
+    )
+    out.add_argument(
+        "--server-memory-limit",
+        default="2GiB",
+        help="--serve: memory the server keeps the recording in (Rerun's syntax)",
+    )
     parser.add_argument(
         "--recover",
         type=Path,
@@ -51,6 +81,16 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
     )
     bus.add_argument("--loop", action="store_true", help="start over at the end")
     bus.add_argument("--topics", help="only keys matching this regular expression")
+    bus.add_argument(
+        "--start", type=float, default=0.0, help="from S seconds of run time after its start"
+    )
+    bus.add_argument("--end", type=float, help="up to S seconds of run time after its start")
+    bus.add_argument(
+        "--clock",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="put the recorded sim/clock whatever --topics says (default on)",
+    )
     return parser
 
 
@@ -67,54 +107,156 @@ def scenario_of(contents: RunContents) -> cfg.Scenario | None:
         return None
 
 
-def to_rerun(path: Path, target: RerunTarget) -> int:
-    """Log every message of the run to Rerun; returns how many were logged."""
+def _root_of(path: Path) -> str:
+    for msg in iter_run(path):
+        if not msg.key.startswith("/"):
+            return msg.key.split("/", 1)[0]
+    return root_from_env()
+
+
+def log_run(path: Path, target: RerunTarget, *, progress: bool = True) -> int:
+    """Log the run's scene to Rerun; returns how many messages were drawn."""
     log = get_logger("replay")
-    messages, contents = read_run(path)
+    began = time.monotonic()
+    keys = Keys(_root_of(path))
     rec = open_stream(target, recording_id=path.stem)
     assert rec is not None
-    worker = RerunWorker(rec, Keys(_root_of(messages)), log, scenario_of(contents))
-    for msg in messages:
-        worker.log_now(msg.key, msg.payload)
-    worker.close()
+    mapper = RerunMapper(rec, keys)
+    contents = RunContents()
+    columns = ColumnLogger(rec, mapper)
+    drawn, skipped, last_note = 0, 0, began
+
+    def topic_drawn(topic: str) -> bool:
+        return keys.message_type(topic) in DRAWN
+
+    for msg in iter_run(path, contents, topics=topic_drawn):
+        kind = keys.message_type(msg.key)
+        assert kind is not None
+        try:
+            columns.add(msg.key, m.decode(msg.payload, kind))
+        except m.DecodeError:
+            skipped += 1
+            continue
+        drawn += 1
+        now = time.monotonic()
+        if progress and now - last_note >= PROGRESS_EVERY_S:
+            last_note = now
+            print(
+                f"replay: read {drawn} messages, run time {msg.log_time_ns / 1e9:.1f} s",
+                file=sys.stderr,
+                flush=True,
+            )
+    scenario = scenario_of(contents)
+    if scenario is not None:
+        mapper.log_scenario(scenario)
+    columns.flush()
+    rec.flush()
+    if target.mode == "save":
+        rec.disconnect()
     log.info(
-        "replayed to rerun", file=str(path), logged=worker.logged, truncated=contents.truncated
+        "replayed to rerun",
+        file=str(path),
+        drawn=drawn,
+        skipped=skipped,
+        truncated=contents.truncated,
+        seconds=round(time.monotonic() - began, 2),
     )
-    return worker.logged
+    return drawn
 
 
-def _root_of(messages: list) -> str:
-    return messages[0].key.split("/", 1)[0] if messages else root_from_env()
+def viewer_url(web_port: int, grpc_port: int, host: str = "127.0.0.1") -> str:
+    """The web viewer's address with the recording's source in it."""
+    source = f"rerun+http://{host}:{grpc_port}/proxy"
+    return f"http://{host}:{web_port}/?url={urllib.parse.quote(source, safe='')}"
 
 
-def to_bus(path: Path, rate: float, loop: bool, topics: str | None) -> int:
+def serve(path: Path, args: argparse.Namespace) -> int:
+    """Rerun's server (the ``rerun`` CLI) holding the run for web viewers until Ctrl-C."""
+    log = get_logger("replay")
+    rerun = shutil.which("rerun") or str(Path(sys.executable).with_name("rerun"))
+    server = subprocess.Popen(
+        [
+            rerun,
+            "--serve-web",
+            "--bind",
+            args.bind,
+            "--port",
+            str(args.grpc_port),
+            "--web-viewer-port",
+            str(args.web_port),
+            "--server-memory-limit",
+            args.server_memory_limit,
+        ],
+        stdout=subprocess.DEVNULL,
+    )
+    host = "127.0.0.1" if args.bind in ("127.0.0.1", "0.0.0.0", "::") else args.bind
+    try:
+        deadline = time.monotonic() + 30
+        while not port_open(args.grpc_port, host) and server.poll() is None:
+            if time.monotonic() > deadline:
+                raise SystemExit("tandem replay --serve: the rerun server did not start")
+            time.sleep(0.1)
+        if server.poll() is not None:
+            raise SystemExit(f"tandem replay --serve: rerun exited ({server.returncode})")
+        url = f"rerun+http://{host}:{args.grpc_port}/proxy"
+        log_run(path, RerunTarget("connect", url))
+        print(f"viewer: {viewer_url(args.web_port, args.grpc_port, host)}", flush=True)
+        log.info("serving; Ctrl-C to stop", bind=args.bind, grpc_port=args.grpc_port)
+        signal.signal(signal.SIGINT, signal.default_int_handler)  # even if started ignored
+        signal.signal(signal.SIGTERM, signal.default_int_handler)
+        try:
+            while server.poll() is None:
+                time.sleep(0.5)
+        except KeyboardInterrupt:
+            pass
+    finally:
+        if server.poll() is None:
+            server.terminate()
+            try:
+                server.wait(10)
+            except subprocess.TimeoutExpired:
+                server.kill()
+    return 0
+
+
+def to_bus(
+    path: Path,
+    rate: float,
+    loop: bool,
+    topics: str | None,
+    start_s: float = 0.0,
+    end_s: float | None = None,
+    clock: bool = True,
+) -> int:
     """Republish the run on the bus at ``rate`` × recorded pace; returns messages sent."""
     log = get_logger("replay")
-    pattern = re.compile(topics) if topics else None
-    sent = 0
+    keys = Keys(_root_of(path))
     with Bus(BusConfig.from_env(), sender="replay") as bus:
+        player = Player(
+            bus.session.put,
+            rate=rate,
+            start_s=start_s,
+            end_s=end_s,
+            topics=topics,
+            clock_key=keys.clock if clock else None,
+        )
+        actions = {"pause": player.pause, "resume": player.resume, "toggle": player.toggle}
+
+        def on_command(_key: str, cmd: m.ReplayCmd) -> None:
+            actions[cmd.action]()
+            log.info("replay " + ("paused" if player.paused else "playing"), by="cmd/replay")
+
+        bus.subscribe(keys.replay_cmd, m.ReplayCmd, on_command, lambda *_: None)
+        keyboard(player)
+        signal.signal(signal.SIGINT, lambda *_: player.stop())
         while True:
-            start_wall = time.monotonic()
-            first_ns: int | None = None
-            contents = RunContents()
-            for msg in iter_run(path, contents):
-                if pattern is not None and not pattern.search(msg.key):
-                    continue
-                if "/alive/" in msg.key:
-                    continue  # liveliness is a token, not a publication
-                if first_ns is None:
-                    first_ns = msg.log_time_ns
-                if rate > 0:
-                    due = start_wall + (msg.log_time_ns - first_ns) / 1e9 / rate
-                    delay = due - time.monotonic()
-                    if delay > 0:
-                        time.sleep(delay)
-                bus.session.put(msg.key, msg.payload)
-                sent += 1
-            if not loop:
+            player.play(msg for msg in iter_run(path) if not msg.key.startswith("/"))
+            if not loop or player._stopped.is_set():
                 break
-    log.info("replayed to bus", file=str(path), sent=sent)
-    return sent
+    log.info(
+        "replayed to bus", file=str(path), sent=player.sent, paused_s=round(player.paused_s, 1)
+    )
+    return player.sent
 
 
 def run(args: argparse.Namespace) -> int:
@@ -126,23 +268,16 @@ def run(args: argparse.Namespace) -> int:
         get_logger("replay").info("recovered", file=str(args.recover), messages=n)
         did = True
     if args.rrd:
-        to_rerun(args.run, RerunTarget("save", str(args.rrd)))
+        log_run(args.run, RerunTarget("save", str(args.rrd)))
         did = True
     if args.spawn:
-        to_rerun(args.run, RerunTarget("spawn"))
+        log_run(args.run, RerunTarget("spawn"))
         did = True
     if args.serve:
-        to_rerun(args.run, RerunTarget("serve", None, args.grpc_port, args.web_port))
+        serve(args.run, args)
         did = True
-        get_logger("replay").info("serving; Ctrl-C to stop", web_port=args.web_port)
-        signal.signal(signal.SIGINT, signal.default_int_handler)  # even if started ignored
-        try:
-            while True:
-                time.sleep(1.0)
-        except KeyboardInterrupt:
-            pass
     if args.to_bus:
-        to_bus(args.run, args.rate, args.loop, args.topics)
+        to_bus(args.run, args.rate, args.loop, args.topics, args.start, args.end, args.clock)
         did = True
     if not did:
         messages, contents = read_run(args.run)

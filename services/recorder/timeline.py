@@ -10,7 +10,8 @@ physics' clock, not the wall clock:
   epoch's last run time plus one tick, so run time never goes back and a reset run reads as
   one timeline (the header's own stamp stays in the payload);
 - a message without a readable header (a command typed with ``zenoh put``, a liveliness
-  change, a foreign payload) is put at the newest clock's run time (0 before any clock).
+  change, a foreign payload) is put at the newest clock's run time (before any clock: the
+  newest header's, 0 before any).
 
 The wall clock at reception goes to ``publish_time``. A message of the old epoch that comes
 after the reset's first clock (a state of the tick before) is placed by the new epoch's
@@ -39,6 +40,8 @@ class RunClock:
         """The newest ``sim/clock``'s own stamp, ns (-1: none yet)."""
         self.resets = 0
         """Epochs started after the first (simulator resets seen)."""
+        self._latest_ns = 0
+        """The newest header's run time before any clock, ns."""
 
     def on_clock(self, stamp_ns: int) -> int:
         """A ``sim/clock`` stamped ``stamp_ns``; returns its run time, ns."""
@@ -53,7 +56,9 @@ class RunClock:
     def at(self, stamp_ns: int | None) -> int:
         """Run time of a message stamped ``stamp_ns`` (None: no readable header), ns."""
         if stamp_ns is None:
-            return self.clock_ns
+            return self.clock_ns if self._clock_stamp_ns >= 0 else self._latest_ns
+        if self._clock_stamp_ns < 0:
+            self._latest_ns = max(self._latest_ns, stamp_ns)
         if (
             self.resets
             and self._clock_stamp_ns >= 0
