@@ -11,6 +11,8 @@ import sys
 BENCHMARKS = {
     "bus": "benchmarks.bench_bus",
     "recorder": "benchmarks.bench_recorder",
+    "views": "benchmarks.bench_views",
+    "replay": "benchmarks.bench_replay",
     "mpc": "benchmarks.bench_mpc",
     "planner": "benchmarks.bench_planner",
     "sim": "benchmarks.bench_sim",

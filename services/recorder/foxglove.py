@@ -13,8 +13,8 @@ Topics (every timestamp is run time, :mod:`services.recorder.timeline`; frames a
   every file (so a viewer that opens any segment, or seeks, has them);
 - ``/foxglove/plan`` (``foxglove.SceneUpdate``): the planned path and each robot's
   upcoming footsteps;
-- ``/foxglove/robot_{i}/pose`` (``foxglove.PoseInFrame``): the true torso pose in ``map``;
-  ``/foxglove/robot_{i}/estimate``: the robot's own estimate in ``robot_{i}/odom``;
+- ``/foxglove/robot_{i}/pose`` (``foxglove.PoseInFrame``): the true torso pose in ``map``
+  (the robot's own estimate is ``odom → base_link`` in the TF);
 - ``/foxglove/log`` (``foxglove.Log``): every service's log lines (``<root>/<service>/log``)
   and every refused input (``…/error``, as warnings).
 
@@ -189,14 +189,7 @@ class FoxgloveChannels:
         if isinstance(msg, m.Truth):
             out += self._truth(msg, log_time_ns)
         elif isinstance(msg, m.RobotState):
-            self._estimates[msg.robot] = msg
-            x, y, yaw = msg.com
-            pose = PoseInFrame(
-                timestamp=_stamp(log_time_ns),
-                frame_id=frames.odom(msg.robot),
-                pose=_pose(x, y, 0.0, yaw),
-            )
-            out.append(self._msg(f"/foxglove/robot_{msg.robot}/estimate", pose))
+            self._estimates[msg.robot] = msg  # odom → base_link of the next truth's TF
         elif isinstance(msg, m.Path):
             out.append(self._msg("/foxglove/plan", self._path(msg, log_time_ns)))
         elif isinstance(msg, m.Footsteps):

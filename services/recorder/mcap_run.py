@@ -189,7 +189,8 @@ class RunWriter:
         if not own:
             self.loss.observe(key, source, seq)
         kind = self.keys.message_type(key)
-        stamp = header_stamp_ns(payload)
+        msg = self._decoded(kind, payload) if kind in self._extra_kinds else None
+        stamp = header_stamp_ns(payload) if msg is None else round(msg.header.stamp * 1e9)
         if stamp is None and kind is not None:
             self.unreadable[key] = self.unreadable.get(key, 0) + 1
         if kind is m.Clock and stamp is not None:
@@ -204,18 +205,26 @@ class RunWriter:
             sequence=self.count & 0xFFFFFFFF,
         )
         self.count += 1
-        if kind in self._extra_kinds and stamp is not None:
-            self._write_extras(key, kind, payload, log_time, wall_time_ns)
+        if msg is not None:
+            self._write_extras(key, kind, msg, log_time, wall_time_ns)
         self.maybe_flush()
 
-    def _write_extras(
-        self, key: str, kind: type[m.Message], payload: bytes, log_time: int, wall_time: int
-    ) -> None:
-        """The extra channels' messages for one JSON message (already written)."""
+    @staticmethod
+    def _decoded(kind: type[m.Message], payload: bytes) -> m.Message | None:
+        """The message an extra channel reads (None: invalid, or without a header; the JSON
+        channel has it as it came)."""
+        if len(payload) > HEADER_READ_LIMIT:
+            return None
         try:
             msg = m.decode(payload, kind)
         except m.DecodeError:
-            return  # not a valid message: the JSON channel has it as it came
+            return None
+        return msg if getattr(msg, "header", None) is not None else None
+
+    def _write_extras(
+        self, key: str, kind: type[m.Message], msg: m.Message, log_time: int, wall_time: int
+    ) -> None:
+        """The extra channels' messages for one JSON message (already written)."""
         for extra in self.extras:
             if kind not in extra.kinds:
                 continue
