@@ -112,6 +112,8 @@ def test_non_finite_float_inside_a_list_is_rejected() -> None:
         ("tandem/sim/truth", m.Truth),
         ("tandem/robot_agent.1/error", m.Error),
         ("tandem/central_mpc/params", m.ParamSet),
+        ("tandem/robot_agent.2/log", m.LogLine),
+        ("tandem/cmd/replay", m.ReplayCmd),
         ("tandem/robot/3/state", None),
         ("other/cmd/goal", None),
     ],

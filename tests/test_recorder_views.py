@@ -260,31 +260,41 @@ def test_log_time_is_run_time_and_publish_time_the_wall_clock(written: Written) 
 
 
 class _Broken:
+    """Fails to derive (``derive``), or derives but has no schema (``schemaless``)."""
+
+    def __init__(self, schemaless: bool = False) -> None:
+        self.schemaless = schemaless
+
     name = "broken"
     schema_encoding = "protobuf"
     message_encoding = "protobuf"
     kinds = frozenset({m.Truth})
 
     def schema(self, name: str) -> bytes:
-        return b""
+        raise KeyError(name)
 
     def on_file(self) -> None:
         pass
 
     def derive(self, key: str, msg: m.Message, log_time_ns: int) -> list:
+        if self.schemaless:
+            from services.recorder.extra import Derived
+
+            return [Derived("/broken", "no.Such", b"x")]
         raise ValueError("a value the schema cannot hold")
 
 
 def test_an_extra_channel_that_fails_is_counted_and_the_record_is_whole(
     written: Written, tmp_path: Path
 ) -> None:
-    writer = RunWriter(tmp_path / "run", KEYS, extras=(_Broken(),))
-    for r in written.records:
-        writer.write(KEYS.truth, m.encode(r.truth), 0)
-    writer.close()
-    messages, contents = read_run(writer.path)
-    assert len([x for x in messages if x.key == KEYS.truth]) == TICKS
-    assert contents.metadata["loss"]["extra_errors:broken"] == str(TICKS)
+    for schemaless in (False, True):
+        writer = RunWriter(tmp_path / f"run{schemaless}", KEYS, extras=(_Broken(schemaless),))
+        for r in written.records:
+            writer.write(KEYS.truth, m.encode(r.truth), 0)
+        writer.close()
+        messages, contents = read_run(writer.path)
+        assert len([x for x in messages if x.key == KEYS.truth]) == TICKS
+        assert contents.metadata["loss"]["extra_errors:broken"] == str(TICKS)
 
 
 def test_run_time_goes_on_across_a_simulator_reset() -> None:

@@ -13,7 +13,7 @@ from mcap.reader import make_reader
 
 from common import config as cfg
 from common import messages as m
-from common.keys import SERVICES, Keys
+from common.keys import Keys
 from common.loop import Composition
 from services.recorder.bus_player import Player
 from services.recorder.mcap_run import RunWriter
@@ -22,21 +22,10 @@ from services.recorder.rerun_batch import ColumnLogger
 from services.recorder.rerun_mapping import RerunMapper
 from services.recorder.rerun_sink import RerunTarget, open_stream
 from services.recorder.ros2_names import legal, rmw_zenoh_key, topic
+from tests.malformed import every_key
 from tests.rrd import read_rrd
 
 KEYS = Keys("tandem")
-
-
-def every_key(keys: Keys) -> list[str]:
-    """Every concrete key tandem publishes, queries or tokens on."""
-    out = [keys.goal, keys.stop, keys.resume, keys.replay_cmd, keys.clock, keys.truth]
-    out += [keys.sim_cmd(c) for c in ("slip", "push", "payload", "dropout", "reset")]
-    for i in (1, 2):
-        out += [keys.sensors(i), keys.state(i), keys.footsteps(i), keys.arm_cmd(i), keys.com_cmd(i)]
-    out += [keys.mpc_plan, keys.planner_path, keys.planner_footsteps, keys.planner_plan]
-    for s in SERVICES:
-        out += [keys.status(s), keys.params(s), keys.error(s), keys.log(s), keys.alive(s)]
-    return out
 
 
 # -- ROS 2 names -----------------------------------------------------------------------------
@@ -46,6 +35,7 @@ def test_every_tandem_key_maps_to_a_distinct_legal_ros2_name() -> None:
     for root in ("tandem", "t1a2b3c4", "e2e-run.7"):
         keys = every_key(Keys(root))
         names = [topic(k) for k in keys]
+        assert len(keys) > 50
         assert all(legal(n) for n in names), [n for n in names if not legal(n)]
         assert len(set(names)) == len(names)
 

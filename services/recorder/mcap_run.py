@@ -241,8 +241,13 @@ class RunWriter:
         if channel is None:
             schema_id = self._extra_schemas.get((extra.name, d.schema))
             if schema_id is None:
+                try:
+                    data = extra.schema(d.schema)
+                except Exception:  # a view's schema must never cost the record either
+                    self.extra_errors[extra.name] = self.extra_errors.get(extra.name, 0) + 1
+                    return
                 schema_id = self._writer.register_schema(
-                    name=d.schema, encoding=extra.schema_encoding, data=extra.schema(d.schema)
+                    name=d.schema, encoding=extra.schema_encoding, data=data
                 )
                 self._extra_schemas[(extra.name, d.schema)] = schema_id
             channel = self._writer.register_channel(

@@ -24,6 +24,8 @@ import time
 import urllib.parse
 from pathlib import Path
 
+import msgspec
+
 from common import config as cfg
 from common import messages as m
 from common.bus import Bus, BusConfig
@@ -32,7 +34,7 @@ from common.logs import get_logger
 from common.net import port_open
 from services.recorder.bus_player import Player, keyboard
 from services.recorder.reading import RunContents, iter_run, read_run, recover
-from services.recorder.rerun_batch import ColumnLogger
+from services.recorder.rerun_batch import VIEWS, ColumnLogger
 from services.recorder.rerun_mapping import RerunMapper
 from services.recorder.rerun_sink import (
     DEFAULT_GRPC_PORT,
@@ -132,9 +134,10 @@ def log_run(path: Path, target: RerunTarget, *, progress: bool = True) -> int:
     for msg in iter_run(path, contents, topics=topic_drawn):
         kind = keys.message_type(msg.key)
         assert kind is not None
+        view = VIEWS.get(kind)
         try:
-            columns.add(msg.key, m.decode(msg.payload, kind))
-        except m.DecodeError:
+            columns.add(msg.key, view.decode(msg.payload) if view else m.decode(msg.payload, kind))
+        except (m.DecodeError, msgspec.ValidationError, msgspec.DecodeError):
             skipped += 1
             continue
         drawn += 1

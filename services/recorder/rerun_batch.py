@@ -6,8 +6,8 @@ recorder must (some 10 ``rr.log`` calls per truth, 30 µs each). A replay has th
 ``mpc/plan``) as they are read, and :meth:`ColumnLogger.flush` sends each entity of the
 same scene as one ``send_columns`` call on the ``sim_time`` timeline (s). The few others
 (path, footsteps, errors) go through the mapper as they come. What the viewer shows is the
-mapper's scene: the same entity paths, archetypes and values (``tests/test_rerun_mapping``
-reads both back).
+mapper's scene: the same entity paths, archetypes and values (``tests/test_replay`` reads
+both back), rotations given as quaternions rather than axis-angles.
 """
 
 from __future__ import annotations
@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
+import msgspec
 import numpy as np
 import rerun as rr
 
@@ -29,8 +30,28 @@ GREEN, RED = (0, 200, 0), (230, 0, 0)
 """The ZMP marker inside / outside the support polygon."""
 
 
-def _axis_angles(yaws: Sequence[float]) -> list[rr.RotationAxisAngle]:
-    return [rr.RotationAxisAngle(axis=(0.0, 0.0, 1.0), radians=y) for y in yaws]
+class PlanView(msgspec.Struct):
+    """The part of an ``MpcPlan`` the scene draws: decoding the rest (the horizons' series,
+    checked field by field) took a tenth of a replay."""
+
+    header: m.Header
+    zmp_ref: list[list[float]]
+    zmp_pred: list[list[float]]
+    solve_time_s: float
+    mass: float
+    delta_xc: float
+
+
+VIEWS: dict[type, msgspec.json.Decoder] = {m.MpcPlan: msgspec.json.Decoder(PlanView)}
+"""Lighter decoders for the messages a replay only draws (they were checked when published)."""
+
+
+def _yaw_quaternions(yaws: Sequence[float]) -> np.ndarray:
+    """Rotations about z as quaternions (x, y, z, w): one array, where a list of
+    ``rr.RotationAxisAngle`` costs 25 µs an object (a third of a replay's time)."""
+    half = np.asarray(yaws, dtype=float) / 2
+    zeros = np.zeros_like(half)
+    return np.stack([zeros, zeros, np.sin(half), np.cos(half)], axis=1).reshape(-1, 4)
 
 
 class ColumnLogger:
@@ -41,15 +62,15 @@ class ColumnLogger:
         self.mapper = mapper
         self._truths: list[m.Truth] = []
         self._states: list[m.RobotState] = []
-        self._plans: list[m.MpcPlan] = []
+        self._plans: list[m.MpcPlan | PlanView] = []
 
-    def add(self, key: str, msg: m.Message) -> None:
+    def add(self, key: str, msg: m.Message | PlanView) -> None:
         """One decoded message, in file order."""
         if isinstance(msg, m.Truth):
             self._truths.append(msg)
         elif isinstance(msg, m.RobotState):
             self._states.append(msg)
-        elif isinstance(msg, m.MpcPlan):
+        elif isinstance(msg, m.MpcPlan | PlanView):
             self._plans.append(msg)
         else:
             self.mapper.log(key, msg)
@@ -89,7 +110,7 @@ class ColumnLogger:
                 [
                     *rr.Boxes3D.columns(
                         centers=np.array([r.com for r in robots]),
-                        rotation_axis_angles=_axis_angles([r.yaw for r in robots]),
+                        quaternions=_yaw_quaternions([r.yaw for r in robots]),
                         half_sizes=np.tile(TORSO_HALF, (n, 1)),
                         colors=np.tile(color, (n, 1)),
                         fill_mode=[rr.components.FillMode.Solid] * n,
@@ -115,7 +136,7 @@ class ColumnLogger:
                 [
                     *rr.Boxes3D.columns(
                         centers=np.array([(f[0], f[1], 0.005) for f in flat]).reshape(-1, 3),
-                        rotation_axis_angles=_axis_angles([f[2] for f in flat]),
+                        quaternions=_yaw_quaternions([f[2] for f in flat]),
                     ).partition(feet),
                     *rr.Boxes3D.columns(
                         half_sizes=np.tile(FOOT_HALF, (n, 1)), colors=np.tile(color, (n, 1))
@@ -157,7 +178,7 @@ class ColumnLogger:
             [
                 *rr.Boxes3D.columns(
                     centers=np.array([(x.table[0], x.table[1], 0.25) for x in truths]),
-                    rotation_axis_angles=_axis_angles([x.table[2] for x in truths]),
+                    quaternions=_yaw_quaternions([x.table[2] for x in truths]),
                     half_sizes=np.tile(TABLE_HALF, (n, 1)),
                     colors=np.tile((150, 100, 60), (n, 1)),
                     fill_mode=[rr.components.FillMode.Solid] * n,
@@ -191,7 +212,7 @@ class ColumnLogger:
                 est.append(s.mass_share + other[1])
         self._scalars("plots/mass/estimated", t_est, est)
 
-    def _send_plans(self, plans: list[m.MpcPlan]) -> None:
+    def _send_plans(self, plans: list[m.MpcPlan | PlanView]) -> None:
         t = [p.header.stamp for p in plans]
         for i in (1, 2):
             for name, series in (("reference", "zmp_ref"), ("predicted", "zmp_pred")):
