@@ -333,9 +333,12 @@ def test_a_schema_with_descriptions_still_validates_its_messages() -> None:
         jsonschema.validate(json.loads(m.encode(sample(kind))), m.json_schema(kind))
 
 
-def test_a_services_log_lines_go_out_bounded_and_never_nested() -> None:
+def test_a_services_log_lines_go_out_bounded_and_never_nested(monkeypatch) -> None:
+    from common import runtime
     from common.logs import Logger
     from common.runtime import LOG_BURST, LogChannel
+
+    monkeypatch.setattr(runtime, "LOG_RATE", 0.0)  # no refill while the loop runs, however slow
 
     sent: list[m.LogLine] = []
 

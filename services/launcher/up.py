@@ -90,11 +90,9 @@ class Deployment:
         self.goal = self._goal()
         py = [sys.executable, "-m"]
         scen = ["--scenario", str(scenario_path)]
-        rerun = ["--rerun", *args.rerun]
+        rerun = ["--rerun", *args.rerun, *["--ros2"] * args.ros2]
         rerun += [f"--split-s={args.split_s}"] if args.split_s else []  # passed through
         rerun += [f"--split-mb={args.split_mb}"] if args.split_mb else []
-        rerun += ["--ros2"] if args.ros2 else []
-        rerun += ["--no-foxglove"] if not args.foxglove else []
         sim_mode = ["--realtime"] if args.realtime else []
         self.children = [
             Child("router", [*py, "common.router", "--listen", self.endpoint]),
@@ -306,13 +304,7 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
     parser.add_argument("--out", type=Path, default=Path("runs"), help="where the MCAP goes")
     parser.add_argument("--split-s", type=float, help="recorder: a new MCAP segment every S s")
     parser.add_argument("--split-mb", type=float, help="recorder: a new segment every MB MiB")
-    parser.add_argument(
-        "--foxglove",
-        action=argparse.BooleanOptionalAction,
-        default=True,
-        help="recorder: Foxglove well-known schemas too (default on)",
-    )
-    parser.add_argument("--ros2", action="store_true", help="recorder: ROS 2 CDR channels too")
+    parser.add_argument("--ros2", action="store_true", help="recorder: ROS 2 channels too")
     parser.add_argument("--port", type=int, default=7447, help="router port on 127.0.0.1")
     parser.add_argument("--endpoint", help="router endpoint (overrides --port)")
     parser.add_argument("--root", help="key root (default tandem)")
