@@ -31,6 +31,7 @@ from mcap_ros2.decoder import DecoderFactory as Ros2Decoders
 from common import messages as m
 from common.net import free_port
 from services.recorder import frames
+from services.recorder.replay import stop_group
 from services.recorder.ros2_names import topic as ros_topic
 from tests.conftest import ROOT, BusEnv, wait_for
 from tests.deployment import Launched, read_messages
@@ -214,16 +215,17 @@ def test_served_run_reaches_a_viewer_that_connects_60_s_later(
             ],
             stdout=subprocess.DEVNULL,
             stderr=subprocess.DEVNULL,
+            start_new_session=True,  # the `rerun` script runs the binary as a child
         )
         time.sleep(15)
-        viewer.terminate()
-        viewer.wait(30)
+        stop_group(viewer)
         table = read_rrd(late)["/world/table"]
         assert len(table.sim_time_s) == len(recorded.truths)
         assert server.poll() is None, out.read_text()
     finally:
-        server.terminate()
+        server.terminate()  # Ctrl-C's way out: the replay stops its server's whole group
         server.wait(30)
+    wait_for(lambda: not _listening_addresses(grpc), 20, what="the server to go")
 
 
 def test_to_bus_plays_the_window_pauses_on_command_and_puts_the_clock(

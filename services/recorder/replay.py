@@ -16,6 +16,8 @@ chunk.
 from __future__ import annotations
 
 import argparse
+import contextlib
+import os
 import shutil
 import signal
 import subprocess
@@ -191,6 +193,7 @@ def serve(path: Path, args: argparse.Namespace) -> int:
             args.server_memory_limit,
         ],
         stdout=subprocess.DEVNULL,
+        start_new_session=True,  # its own group: the `rerun` script runs the binary as a child
     )
     host = "127.0.0.1" if args.bind in ("127.0.0.1", "0.0.0.0", "::") else args.bind
     try:
@@ -213,13 +216,26 @@ def serve(path: Path, args: argparse.Namespace) -> int:
         except KeyboardInterrupt:
             pass
     finally:
-        if server.poll() is None:
-            server.terminate()
-            try:
-                server.wait(10)
-            except subprocess.TimeoutExpired:
-                server.kill()
+        stop_group(server)
     return 0
+
+
+def stop_group(proc: subprocess.Popen) -> None:
+    """Stop ``proc`` and its process group (it leads one: the ``rerun`` script and the binary
+    it runs): SIGTERM, then SIGKILL to whatever is left after 10 s."""
+    with contextlib.suppress(ProcessLookupError):
+        os.killpg(proc.pid, signal.SIGTERM)
+    deadline = time.monotonic() + 10.0
+    while time.monotonic() < deadline:
+        proc.poll()
+        try:
+            os.killpg(proc.pid, 0)
+        except ProcessLookupError:
+            return  # the whole group is gone
+        time.sleep(0.1)
+    with contextlib.suppress(ProcessLookupError):
+        os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
 
 
 def to_bus(
