@@ -7,6 +7,11 @@ also appended to that file by the process itself, one ``write`` per line on an `
 descriptor: the lines of every process of a run interleave whole, and a service's last
 lines are on disk even when whoever reads its stderr (the launcher) is gone. An uncaught
 exception's traceback (main thread or any other) goes there too, as one logfmt line.
+
+A :class:`Logger` may also hand each line to a ``sink`` (a service's runtime publishes it on
+``<root>/<service>/log``, where the recorder takes it); a sink that fails is ignored, and a
+line logged while the sink runs (from the sink itself, or a signal handler) is not handed to
+it again.
 """
 
 from __future__ import annotations
@@ -16,6 +21,7 @@ import sys
 import threading
 import time
 import traceback
+from collections.abc import Callable
 from typing import TextIO
 
 _LOCK = threading.RLock()
@@ -58,6 +64,9 @@ class Logger:
         self.service = service
         self._stream = stream
         self.level = _LEVELS[level]
+        self.sink: Callable[[str, str], None] | None = None
+        """Called with (level, line) after each line is written; must not block."""
+        self._in_sink = threading.local()
 
     def format(self, level: str, msg: str, **fields: object) -> str:
         """One logfmt line, without its newline."""
@@ -84,6 +93,15 @@ class Logger:
                 # Its reader is gone (the pipe of a killed launcher) or the stream closed: a
                 # log line nobody can read must not stop the service, nor its clean stop.
                 pass
+        sink = self.sink
+        if sink is not None and not getattr(self._in_sink, "busy", False):
+            self._in_sink.busy = True
+            try:
+                sink(level, line)
+            except Exception:  # the bus may be closing: the line is on stderr anyway
+                pass
+            finally:
+                self._in_sink.busy = False
 
     def debug(self, msg: str, **fields: object) -> None:
         self.log("debug", msg, **fields)
