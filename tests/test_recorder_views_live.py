@@ -54,19 +54,9 @@ class Recorded:
 
 @pytest.fixture(scope="module")
 def recorded(tmp_path_factory: pytest.TempPathFactory) -> Recorded:
-    # On a loaded machine the planner's first footsteps (56 kB, published with congestion
-    # control DROP) are sometimes dropped at its own session, and the lockstep simulator
-    # then waits for a plan that never comes (seen twice in some ten runs here; the loss count
-    # cannot see it: a publisher's first message has no number before it). That is not what
-    # this module tests, so such a deployment is started once more.
-    for attempt in range(2):
-        launched = Launched(
-            tmp_path_factory.mktemp("views"), ["--ros2", "--timeout", "25"], f"fox{attempt}"
-        )
-        launched.wait(180)
-        run = Recorded(launched)
-        if len(run.truths) > 300:
-            break
+    launched = Launched(tmp_path_factory.mktemp("views"), ["--ros2", "--timeout", "25"], "fox")
+    launched.wait(180)
+    run = Recorded(launched)
     assert len(run.truths) > 300, run.log[-3000:]
     return run
 
