@@ -40,6 +40,18 @@ CONGESTION_LATCHED = zenoh.CongestionControl.BLOCK
 planner's plan): its loss would stall a run, and a wait on a slow receiver holds up no tick."""
 M = TypeVar("M", bound=m.Message)
 
+TX_QUEUE_BATCHES = 16
+"""Batches (64 KiB each) a link's transmission queue holds per priority, zenoh's largest
+(its default: 2): a queue that fills drops (:data:`CONGESTION`) after 1 ms, so it must hold
+the bursts of a receiver that a loaded machine schedules late, such as the niced recorder
+(128 KiB is 40 ms of a 2,400 msg/s stream), and only a stalled receiver loses messages."""
+
+
+def tune_transmission(conf: zenoh.Config) -> None:
+    """Every tandem session's and router's transmission queues (:data:`TX_QUEUE_BATCHES`)."""
+    conf.insert_json5("transport/link/tx/queue/size/data", str(TX_QUEUE_BATCHES))
+
+
 MAX_PAYLOAD_BYTES = 1_000_000
 """Largest payload taken off the bus, bytes (a 10,000-step footstep list fits)."""
 MAX_DEPTH = 16
@@ -123,6 +135,7 @@ class BusConfig:
     def zenoh_config(self) -> zenoh.Config:
         conf = zenoh.Config.from_file(str(self.config_file)) if self.config_file else zenoh.Config()
         conf.insert_json5("mode", f'"{self.mode}"')
+        tune_transmission(conf)
         endpoints = ", ".join(f'"{e}"' for e in self.connect)
         conf.insert_json5("connect/endpoints", f"[{endpoints}]")
         if self.mode == "client":

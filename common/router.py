@@ -13,6 +13,7 @@ import threading
 
 import zenoh
 
+from common.bus import tune_transmission
 from common.logs import get_logger
 from common.stopping import StopSignals
 
@@ -22,6 +23,7 @@ DEFAULT_LISTEN = "tcp/127.0.0.1:7447"
 def router_config(listen: list[str], config_file: str | None = None) -> zenoh.Config:
     conf = zenoh.Config.from_file(config_file) if config_file else zenoh.Config()
     conf.insert_json5("mode", '"router"')
+    tune_transmission(conf)
     conf.insert_json5("listen/endpoints", "[" + ", ".join(f'"{e}"' for e in listen) + "]")
     # Peers find the router by its endpoint, never by multicast on the host's network.
     conf.insert_json5("scouting/multicast/enabled", "false")

@@ -106,3 +106,23 @@ def test_messages_without_sequence_numbers_are_named_in_the_run_summary(
     assert report.unchecked == {key: 7}
     assert report.lost == 0
     assert f"no sequence numbers to check on 7 messages: {key} (7)" in report.lines()
+
+
+def test_the_run_summary_leaves_out_a_recorded_payload_not_of_its_keys_type(tmp_path: Path) -> None:
+    """A refused input is recorded as it came; the analysis counts it and goes on."""
+    from mcap.writer import Writer
+
+    from services.recorder.analysis import analyse
+
+    path = tmp_path / "run.mcap"
+    with open(path, "wb") as f:
+        w = Writer(f)
+        w.start()
+        schema = w.register_schema("RobotState", "jsonschema", b"{}")
+        ch = w.register_channel("t/robot/2/state", "json", schema)
+        for k, payload in enumerate((b"\x00garbage", b"[" * 1000 + b"]" * 1000)):
+            w.add_message(ch, log_time=k, data=payload, publish_time=k)
+        w.finish()
+    report = analyse(path)
+    assert report.unreadable == {"t/robot/2/state": 2}
+    assert any("not of their key's type" in line for line in report.lines())

@@ -47,6 +47,9 @@ class RunReport:
     """Loss count written by the recorder at a clean close (None: killed recorder)."""
     unchecked: dict[str, int] = field(default_factory=dict)
     """Messages per key that carried no sequence number, so their loss could not be seen."""
+    unreadable: dict[str, int] = field(default_factory=dict)
+    """Messages per key that do not decode as their key's type (refused inputs, recorded as
+    they came), left out of the figures."""
     truncated: bool = False
     truth: list[m.Truth] = field(default_factory=list, repr=False)
     states: dict[int, list[m.RobotState]] = field(
@@ -79,6 +82,11 @@ class RunReport:
             f"messages {sum(self.keys.values())} on {len(self.keys)} keys, lost "
             f"{'unknown (recorder killed)' if self.lost is None else self.lost}",
             *self._unchecked_lines(),
+            *(
+                [f"not of their key's type (left out of the figures): {self.unreadable}"]
+                if self.unreadable
+                else []
+            ),
         ]
 
     def _unchecked_lines(self) -> list[str]:
@@ -92,6 +100,15 @@ class RunReport:
 _DECODERS = {
     kind: msgspec.json.Decoder(kind) for kind in (m.Truth, m.RobotState, m.MpcPlan, m.Error)
 }
+
+
+def _decoded(report: RunReport, key: str, kind: type, payload: bytes) -> object | None:
+    """``payload`` as ``kind``, or None, counted in ``report.unreadable``, if it is not one."""
+    try:
+        return _DECODERS[kind].decode(payload)
+    except (msgspec.DecodeError, RecursionError):
+        report.unreadable[key] = report.unreadable.get(key, 0) + 1
+        return None
 
 
 def analyse(path: Path, keys: Keys | None = None, keep: bool = False) -> RunReport:
@@ -108,8 +125,11 @@ def analyse(path: Path, keys: Keys | None = None, keep: bool = False) -> RunRepo
         report.keys[rec.key] = report.keys.get(rec.key, 0) + 1
         keys = keys or Keys(rec.key.split("/", 1)[0])
         kind = keys.message_type(rec.key)
+        msg = _decoded(report, rec.key, kind, rec.payload) if kind in _DECODERS else None
+        if kind in _DECODERS and msg is None:
+            continue
         if kind is m.Truth:
-            truth = _DECODERS[m.Truth].decode(rec.payload)
+            truth: m.Truth = msg  # type: ignore[assignment]
             report.ticks += 1
             report.sim_time = truth.header.stamp
             in_support += all(r.zmp_in_support for r in truth.robots)
@@ -125,14 +145,14 @@ def analyse(path: Path, keys: Keys | None = None, keep: bool = False) -> RunRepo
             if keep:
                 report.truth.append(truth)
         elif kind is m.RobotState:
-            state = _DECODERS[m.RobotState].decode(rec.payload)
+            state: m.RobotState = msg  # type: ignore[assignment]
             report.worst_rp_error = max(report.worst_rp_error, abs(state.rp_error[0]))
             report.fsm_states_seen.add(state.fsm_state)
             last_state[state.robot] = state
             if keep:
                 report.states[state.robot].append(state)
         elif kind is m.MpcPlan:
-            plan = _DECODERS[m.MpcPlan].decode(rec.payload)
+            plan: m.MpcPlan = msg  # type: ignore[assignment]
             report.mpc_mass = plan.mass
             if keep:
                 report.plans.append(plan)
@@ -140,7 +160,7 @@ def analyse(path: Path, keys: Keys | None = None, keep: bool = False) -> RunRepo
             with contextlib.suppress(m.DecodeError):  # a malformed goal planned nothing
                 last_goal = m.decode(rec.payload, m.Goal)
         elif kind is m.Error and keep:
-            report.errors.append(_DECODERS[m.Error].decode(rec.payload))
+            report.errors.append(msg)  # type: ignore[arg-type]
     if len(last_state) == 2:
         report.mass_estimate = last_state[1].mass_share + last_state[2].mass_share
     if report.ticks:
