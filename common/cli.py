@@ -10,6 +10,8 @@ from __future__ import annotations
 import importlib
 import sys
 
+from common.tools.boundary import run, version
+
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "router": ("common.router", "run a Zenoh router (zenoh-python, router mode)"),
     "record": ("services.recorder.service", "record tandem/** to MCAP and stream to Rerun"),
@@ -22,6 +24,11 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "reproduce": ("reproduction.figures", "reproduce a figure of the paper"),
     "bench": ("benchmarks.run", "run a benchmark"),
     "campaign": ("campaign.command", "run random trials of a distribution; success rate"),
+    "status": ("common.tools.status", "every service's health in one table"),
+    "topics": ("common.tools.topics", "the keys on the live bus: types, rates, publishers"),
+    "echo": ("common.tools.echo", "print the decoded messages on a key"),
+    "send": ("common.tools.send", "put a command and wait for the service's answer"),
+    "params": ("common.tools.params", "a service's parameters, or one of them"),
 }
 
 
@@ -29,6 +36,7 @@ def usage() -> str:
     width = max(len(name) for name in SUBCOMMANDS)
     lines = [
         "usage: tandem <command> [options]   (tandem <command> --help for its options)",
+        "       tandem --version",
         "",
         "commands:",
     ]
@@ -41,12 +49,15 @@ def main(argv: list[str] | None = None) -> int:
     if not args or args[0] in ("-h", "--help", "help"):
         print(usage())
         return 0
+    if args[0] in ("-V", "--version"):
+        print(f"tandem {version()}")
+        return 0
     name, rest = args[0], args[1:]
     if name not in SUBCOMMANDS:
         print(f"tandem: unknown command {name!r}\n\n{usage()}", file=sys.stderr)
         return 2
     module = importlib.import_module(SUBCOMMANDS[name][0])
-    return int(module.main(rest) or 0)
+    return run(name, module.main, rest)
 
 
 if __name__ == "__main__":

@@ -1,0 +1,47 @@
+"""The edge of the ``tandem`` command: what a person sees when a subcommand fails.
+
+A bad scenario file (:class:`~common.config.ConfigError`), a file that cannot be read
+(:class:`OSError`), an argument that cannot be used or a router that cannot be reached is one
+line on stderr, ``tandem <command>: error: …``, and a non-zero exit status: 2 for what the
+person gave (arguments, files), 1 for the deployment (no router). Anything else is a bug and
+keeps its traceback.
+"""
+
+from __future__ import annotations
+
+import importlib.metadata
+import sys
+from collections.abc import Callable
+
+EXIT_USAGE = 2
+EXIT_UNREACHABLE = 1
+
+
+def version() -> str:
+    """The installed ``tandem`` distribution's version (``unknown`` if not installed)."""
+    try:
+        return importlib.metadata.version("tandem")
+    except importlib.metadata.PackageNotFoundError:
+        return "unknown"
+
+
+def run(name: str, main: Callable[[list[str]], int | None], argv: list[str]) -> int:
+    """``main(argv)``'s exit status, with the person's mistakes reported in one line."""
+    # Here, not at the top: ``tandem --help`` and ``--version`` load neither zenoh nor msgspec.
+    from common.config import ConfigError
+    from common.tools.connect import BadArgument, Unreachable
+
+    try:
+        return int(main(argv) or 0)
+    except (ConfigError, BadArgument) as exc:
+        return _fail(name, str(exc), EXIT_USAGE)
+    except OSError as exc:
+        return _fail(name, f"{exc.strerror or exc}: {exc.filename or ''}".rstrip(": "), EXIT_USAGE)
+    except Unreachable as exc:
+        return _fail(name, str(exc), EXIT_UNREACHABLE)
+
+
+def _fail(name: str, message: str, status: int) -> int:
+    first = message.strip().splitlines()[0] if message.strip() else "failed"
+    print(f"tandem {name}: error: {first}", file=sys.stderr)
+    return status
