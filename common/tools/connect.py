@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 
 import zenoh
 
@@ -40,7 +41,12 @@ def open_bus(args: argparse.Namespace) -> Bus:
     try:
         return Bus(config, sender="cli")
     except zenoh.ZError as exc:
-        raise Unreachable(f"no router at {args.endpoint}: {exc}".split("  at ")[0]) from None
+        raise Unreachable(f"no router at {args.endpoint}: {zenoh_reason(exc)}") from None
+
+
+def zenoh_reason(exc: Exception) -> str:
+    """A zenoh error's message without the Rust source location it ends with."""
+    return re.split(r"\s+at /\S+:\d+\.?$", str(exc).strip())[0]
 
 
 def resolve(root: str, key: str) -> str:
