@@ -1,0 +1,139 @@
+"""``tandem send KEY JSON``: put a command and wait for the answer of the service that owns it.
+
+tandem's services answer a refused input on ``<root>/<service>/error`` and stay silent on
+one they take (docs/architecture.md), so an acknowledgement is made of what can be seen:
+
+1. **Who takes it.** Each service's status lists the keys it validates (``inputs``). A key no
+   running service takes is not sent: ``no service takes KEY``, exit 1.
+2. **A refusal.** An ``Error`` naming KEY from any service within ``--timeout`` seconds is
+   printed, exit 1.
+3. **A positive answer, where the key has one.** A goal (``cmd/goal``): the planner's path
+   (``planner/path``) is the answer; a parameter (``<service>/params``): a get that reads the
+   new value back. Seen → ``accepted: …``, exit 0.
+4. **Otherwise** (any other command, or no positive answer yet): ``no refusal from … within
+   S s`` — taken as accepted, and said to be only that; exit 0.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import threading
+import time
+
+import zenoh
+
+from common import messages as m
+from common.bus import Bus, decode
+from common.tools.connect import BadArgument, add_options, open_bus, parse_json, resolve
+from common.tools.status import gather
+
+SUBSCRIBE_SETTLE_S = 0.2
+"""Wall seconds for the error subscription to reach the router before the put."""
+
+
+def parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="tandem send",
+        description=__doc__.splitlines()[0],
+        epilog='e.g. tandem send cmd/goal \'{"x": 2.1, "y": 2.1, "yaw": 1.5708}\'',
+    )
+    p.add_argument("key", help="the command's key, relative to the root (cmd/goal) or absolute")
+    p.add_argument("payload", help="the message, JSON")
+    add_options(p)
+    p.add_argument("--timeout", type=float, default=3.0, help="seconds to wait for an answer")
+    return p
+
+
+def takers(bus: Bus, key: str, timeout: float) -> list[str]:
+    """The running services whose validated inputs include ``key``."""
+    target = zenoh.KeyExpr(key)
+    out = []
+    for name, status in gather(bus, timeout).items():
+        if isinstance(status, m.Status) and any(
+            zenoh.KeyExpr(k).intersects(target) for k in status.inputs
+        ):
+            out.append(name)
+    return out
+
+
+class Answers:
+    """The errors naming one key, and the newest message of a key that answers it."""
+
+    def __init__(self, bus: Bus, key: str, answer_key: str | None) -> None:
+        self.key = key
+        self.errors: list[m.Error] = []
+        self.answer: bytes | None = None
+        self.event = threading.Event()
+        bus.subscribe(f"{bus.keys.root}/*/error", m.Error, self._on_error, lambda *a: None)
+        if answer_key is not None:
+            bus.subscribe_raw(answer_key, self._on_answer)
+
+    def _on_error(self, _key: str, err: m.Error) -> None:
+        if err.key == self.key:
+            self.errors.append(err)
+            self.event.set()
+
+    def _on_answer(self, sample: zenoh.Sample) -> None:
+        self.answer = sample.payload.to_bytes()
+        self.event.set()
+
+
+def read_back(bus: Bus, key: str, change: object, timeout: float) -> str | None:
+    """For a put on ``…/params``: ``name = value`` once a get reads the new value back."""
+    if not isinstance(change, dict) or "name" not in change:
+        return None
+    section, _, name = str(change["name"]).partition(".")
+    for _k, payload, ok in bus.get(key, timeout=timeout):
+        if ok:
+            values = decode(payload, m.Params).values
+            if values.get(section, {}).get(name, object()) == change.get("value"):
+                return f"{change['name']} = {json.dumps(change.get('value'))} (read back)"
+    return None
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parser().parse_args(argv)
+    if args.timeout <= 0:
+        parser().error("--timeout must be positive")
+    change = parse_json(args.payload, "the payload")
+    with open_bus(args) as bus:
+        key = resolve(bus.keys.root, args.key)
+        try:
+            zenoh.KeyExpr(key)
+        except zenoh.ZError:
+            raise BadArgument(f"invalid key {key!r}") from None
+        if any(c in key for c in "*$?#"):
+            raise BadArgument(f"a command goes to one key, not {key!r}")
+        names = takers(bus, key, timeout=min(args.timeout, 3.0))
+        if not names:
+            print(f"tandem send: no service takes {key} (not sent); see tandem status")
+            return 1
+        is_goal, is_params = key == bus.keys.goal, key.endswith("/params")
+        answers = Answers(bus, key, bus.keys.planner_path if is_goal else None)
+        time.sleep(SUBSCRIBE_SETTLE_S)
+        bus.session.put(key, args.payload.encode())
+        deadline = time.monotonic() + args.timeout
+        while time.monotonic() < deadline:
+            answers.event.wait(min(0.5, max(0.0, deadline - time.monotonic())))
+            answers.event.clear()
+            if answers.errors:
+                for err in answers.errors:
+                    print(f"refused by {err.service}: {err.reason}")
+                return 1
+            if is_goal and answers.answer is not None:
+                path = decode(answers.answer, m.Path)
+                print(f"accepted: the planner published a path of {len(path.poses)} poses")
+                return 0
+            if is_params:
+                value = read_back(bus, key, change, timeout=1.0)
+                if value is not None and not answers.errors:
+                    print(f"accepted: {value}")
+                    return 0
+        who = ", ".join(names)
+        more = " (no path from the planner yet)" if is_goal else ""
+        print(
+            f"no refusal from {who} within {args.timeout:g} s: taken as accepted{more}"
+            " (services answer refusals only)"
+        )
+        return 0
