@@ -4,12 +4,13 @@ A bad scenario file (:class:`~common.config.ConfigError`), a file that cannot be
 (:class:`OSError`), an argument that cannot be used or a router that cannot be reached is one
 line on stderr, ``tandem <command>: error: …``, and a non-zero exit status: 2 for what the
 person gave (arguments, files), 1 for the deployment (no router). Anything else is a bug and
-keeps its traceback.
+keeps its traceback. Output cut short by its reader (``| head``) is no error.
 """
 
 from __future__ import annotations
 
 import importlib.metadata
+import os
 import sys
 from collections.abc import Callable
 
@@ -33,6 +34,9 @@ def run(name: str, main: Callable[[list[str]], int | None], argv: list[str]) -> 
 
     try:
         return int(main(argv) or 0)
+    except BrokenPipeError:  # the reader left (| head): nothing more to say
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     except (ConfigError, BadArgument) as exc:
         return _fail(name, str(exc), EXIT_USAGE)
     except OSError as exc:
