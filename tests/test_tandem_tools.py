@@ -62,6 +62,7 @@ def test_a_missing_scenario_file_is_one_line(command: str) -> None:
     assert line.startswith(f"tandem {command}: error: nope.toml"), line
 
 
+@pytest.mark.slow
 def test_an_invalid_scenario_file_is_one_line() -> None:
     line = assert_one_line_error(tandem("sim", "--scenario", "README.md"), 2)
     assert "README.md" in line
@@ -78,6 +79,7 @@ def test_a_payload_that_is_not_json_is_one_line() -> None:
     assert "not JSON" in line
 
 
+@pytest.mark.slow
 def test_an_unknown_option_is_a_usage_error() -> None:
     result = tandem("topics", "--nope")
     assert result.returncode == 2 and "Traceback" not in result.stderr
@@ -131,13 +133,6 @@ def test_status_lists_every_service_running(deployment: Deployment) -> None:
     assert set(docs) == set(SERVICES)
     assert all(d["state"] == "running" for d in docs.values()), docs
     assert docs["simulator"]["tick"] > 0
-    table = deployment.tandem("status")
-    assert table.returncode == 0
-    assert table.stdout.splitlines()[0].split()[:4] == ["service", "state", "tick", "uptime_s"]
-    assert all(
-        any(row.split()[:2] == [s, "running"] for row in table.stdout.splitlines())
-        for s in SERVICES
-    ), table.stdout
 
 
 def test_topics_lists_the_live_keys_with_types_rates_and_publishers(
@@ -163,10 +158,6 @@ def test_topics_lists_the_live_keys_with_types_rates_and_publishers(
     assert clock > 5, docs[keys.clock]
     for i in (1, 2):
         assert abs(docs[keys.state(i)]["rate_hz"] - clock) < 0.25 * clock, docs
-    table = deployment.tandem("topics", "--for", "1")
-    assert any(
-        line.split()[:2] == [keys.state(1), "RobotState"] for line in table.stdout.splitlines()
-    )
 
 
 def test_echo_prints_n_decoded_messages(deployment: Deployment) -> None:
@@ -178,6 +169,7 @@ def test_echo_prints_n_decoded_messages(deployment: Deployment) -> None:
     assert [s.header.tick for s in states] == sorted(s.header.tick for s in states)
 
 
+@pytest.mark.slow
 def test_echo_gives_up_after_its_timeout(deployment: Deployment) -> None:
     result = deployment.tandem("echo", "no/such/key", "--count", "1", "--timeout", "0.5")
     assert result.returncode == 1 and result.stdout == ""
@@ -187,15 +179,16 @@ def test_params_prints_one_value(deployment: Deployment) -> None:
     result = deployment.tandem("params", "central_mpc", "mpc.horizon_s")
     assert result.returncode == 0, result.stderr
     assert result.stdout.strip() == "mpc.horizon_s = 1.2"
-    unknown = deployment.tandem("params", "central_mpc", "mpc.nope")
-    assert "no parameter 'mpc.nope'" in assert_one_line_error(unknown, 2)
 
 
 def test_send_a_parameter_is_acknowledged_by_reading_it_back(deployment: Deployment) -> None:
     result = deployment.tandem("send", "central_mpc/params", '{"name": "mpc.Q_d", "value": 0.002}')
     assert result.returncode == 0, result.stdout + result.stderr
     assert result.stdout.strip() == "accepted: mpc.Q_d = 0.002 (read back)"
-    assert deployment.tandem("params", "central_mpc", "mpc.Q_d").stdout.strip() == "mpc.Q_d = 0.002"
+    bus = deployment.bus
+    assert bus is not None
+    [(_key, payload, ok)] = bus.get(bus.keys.params("central_mpc"), timeout=5)
+    assert ok and m.decode(payload, m.Params).values["mpc"]["Q_d"] == 0.002
     refused = deployment.tandem(
         "send", "central_mpc/params", '{"name": "mpc.horizon_s", "value": 1}'
     )
@@ -205,11 +198,13 @@ def test_send_a_parameter_is_acknowledged_by_reading_it_back(deployment: Deploym
     )
 
 
+@pytest.mark.slow
 def test_send_to_a_key_nobody_takes_is_not_sent(deployment: Deployment) -> None:
     result = deployment.tandem("send", "cmd/nothing", "{}")
     assert result.returncode == 1 and "no service takes" in result.stdout
 
 
+@pytest.mark.slow
 def test_send_a_command_without_an_answer_says_so(deployment: Deployment) -> None:
     result = deployment.tandem("send", "cmd/sim/payload", '{"mass": 0.0}', "--timeout", "1")
     assert result.returncode == 0, result.stdout + result.stderr
@@ -222,6 +217,34 @@ def test_send_a_bad_goal_prints_the_planners_refusal(deployment: Deployment) -> 
     assert result.stdout.startswith(
         "refused by planner: goal (100.000, 0.000) m is outside the map"
     )
+
+
+@pytest.mark.slow
+def test_status_and_topics_print_tables(deployment: Deployment) -> None:
+    keys = Keys(deployment.root)
+    table = deployment.tandem("status")
+    assert table.returncode == 0
+    assert table.stdout.splitlines()[0].split()[:4] == ["service", "state", "tick", "uptime_s"]
+    assert all(
+        any(row.split()[:2] == [s, "running"] for row in table.stdout.splitlines())
+        for s in SERVICES
+    ), table.stdout
+    table = deployment.tandem("topics", "--for", "1")
+    assert any(
+        line.split()[:2] == [keys.state(1), "RobotState"] for line in table.stdout.splitlines()
+    )
+
+
+@pytest.mark.slow
+def test_params_of_an_unknown_name_is_one_line(deployment: Deployment) -> None:
+    unknown = deployment.tandem("params", "central_mpc", "mpc.nope")
+    assert "no parameter 'mpc.nope'" in assert_one_line_error(unknown, 2)
+
+
+@pytest.mark.slow
+def test_send_a_goal_of_the_wrong_schema_prints_the_planners_refusal(
+    deployment: Deployment,
+) -> None:
     invalid = deployment.tandem("send", "cmd/goal", '{"x": "a"}')
     assert invalid.returncode == 1 and invalid.stdout.startswith("refused by planner: invalid Goal")
 
