@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import importlib.metadata
 import json
+import os
 import subprocess
 import sys
 from collections.abc import Iterator
@@ -72,6 +73,19 @@ def test_no_router_is_one_line() -> None:
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     line = assert_one_line_error(tandem("status", "--endpoint", endpoint), 1)
     assert f"no router at {endpoint}" in line
+
+
+def test_a_service_with_no_router_is_one_line() -> None:
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    result = subprocess.run(
+        [sys.executable, "-m", "common.cli", "sim"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=60,
+        env={**os.environ, "TANDEM_ZENOH_CONNECT": endpoint},
+    )
+    assert assert_one_line_error(result, 1).startswith("tandem sim: error: no router: ")
 
 
 def test_a_payload_that_is_not_json_is_one_line() -> None:

@@ -3,8 +3,9 @@
 A bad scenario file (:class:`~common.config.ConfigError`), a file that cannot be read
 (:class:`OSError`), an argument that cannot be used or a router that cannot be reached is one
 line on stderr, ``tandem <command>: error: …``, and a non-zero exit status: 2 for what the
-person gave (arguments, files), 1 for the deployment (no router). Anything else is a bug and
-keeps its traceback. Output cut short by its reader (``| head``) is no error.
+person gave (arguments, files), 1 for the deployment (no router, for a tool's session or a
+service's). Anything else is a bug and keeps its traceback. Output cut short by its reader
+(``| head``) is no error.
 """
 
 from __future__ import annotations
@@ -43,6 +44,18 @@ def run(name: str, main: Callable[[list[str]], int | None], argv: list[str]) -> 
         return _fail(name, f"{exc.strerror or exc}: {exc.filename or ''}".rstrip(": "), EXIT_USAGE)
     except Unreachable as exc:
         return _fail(name, str(exc), EXIT_UNREACHABLE)
+    except Exception as exc:
+        if not _no_router(exc):
+            raise
+        from common.tools.connect import zenoh_reason
+
+        return _fail(name, f"no router: {zenoh_reason(exc)}", EXIT_UNREACHABLE)
+
+
+def _no_router(exc: Exception) -> bool:
+    """A service's session that found no router (zenoh's ``ZError`` from ``zenoh.open``),
+    told without importing zenoh here."""
+    return type(exc).__name__ == "ZError" and str(exc).startswith("Unable to connect")
 
 
 def _fail(name: str, message: str, status: int) -> int:
