@@ -203,13 +203,23 @@ def test_send_a_parameter_is_acknowledged_by_reading_it_back(deployment: Deploym
     assert bus is not None
     [(_key, payload, ok)] = bus.get(bus.keys.params("central_mpc"), timeout=5)
     assert ok and m.decode(payload, m.Params).values["mpc"]["Q_d"] == 0.002
+    # Its value already: the refusal still counts, not a read-back of the old value.
     refused = deployment.tandem(
-        "send", "central_mpc/params", '{"name": "mpc.horizon_s", "value": 1}'
+        "send", "central_mpc/params", '{"name": "mpc.horizon_s", "value": 1.2}'
     )
     assert refused.returncode == 1
     assert refused.stdout.startswith(
         "refused by central_mpc: parameter 'mpc.horizon_s' is not writable"
     )
+
+
+@pytest.mark.slow
+def test_send_a_parameter_its_own_value_says_no_change_shows(deployment: Deployment) -> None:
+    args = ("central_mpc/params", '{"name": "mpc.Q_e", "value": 0.5}', "--timeout", "1")
+    assert deployment.tandem("send", *args).returncode == 0
+    again = deployment.tandem("send", *args)
+    assert again.returncode == 0, again.stdout + again.stderr
+    assert "taken as accepted (the value was 0.5 already)" in again.stdout
 
 
 @pytest.mark.slow

@@ -9,7 +9,8 @@ one they take (docs/architecture.md), so an acknowledgement is made of what can 
    printed, exit 1.
 3. **A positive answer, where the key has one.** A goal (``cmd/goal``): the planner's path
    (``planner/path``) is the answer; a parameter (``<service>/params``): a get that reads the
-   new value back. Seen → ``accepted: …``, exit 0.
+   new value back (a parameter that has the value already cannot show a change: rule 4).
+   Seen → ``accepted: …``, exit 0.
 4. **Otherwise** (any other command, or no positive answer yet): ``no refusal from … within
    S s`` — taken as accepted, and said to be only that; exit 0.
 """
@@ -79,17 +80,20 @@ class Answers:
         self.event.set()
 
 
-def read_back(bus: Bus, key: str, change: object, timeout: float) -> str | None:
-    """For a put on ``…/params``: ``name = value`` once a get reads the new value back."""
-    if not isinstance(change, dict) or "name" not in change:
-        return None
-    section, _, name = str(change["name"]).partition(".")
+_MISSING = object()
+
+
+def current(bus: Bus, key: str, change: object, timeout: float) -> object:
+    """For a put on ``…/params``: the named parameter's value a get reads now (or a marker
+    object if the change names none, or nothing answers)."""
+    if not isinstance(change, dict) or not isinstance(change.get("name"), str):
+        return _MISSING
+    section, _, name = change["name"].partition(".")
     for _k, payload, ok in bus.get(key, timeout=timeout):
         if ok:
-            values = decode(payload, m.Params).values
-            if values.get(section, {}).get(name, object()) == change.get("value"):
-                return f"{change['name']} = {json.dumps(change.get('value'))} (read back)"
-    return None
+            fields = decode(payload, m.Params).values.get(section)
+            return fields.get(name, _MISSING) if isinstance(fields, dict) else _MISSING
+    return _MISSING
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -110,6 +114,10 @@ def main(argv: list[str] | None = None) -> int:
             print(f"tandem send: no service takes {key} (not sent); see tandem status")
             return 1
         is_goal, is_params = key == bus.keys.goal, key.endswith("/params")
+        # A parameter that already has the value cannot show its change: the generic rule.
+        before = current(bus, key, change, timeout=1.0) if is_params else _MISSING
+        wanted = change.get("value", _MISSING) if isinstance(change, dict) else _MISSING
+        read_back = is_params and before is not _MISSING and before != wanted
         answers = Answers(bus, key, bus.keys.planner_path if is_goal else None)
         time.sleep(SUBSCRIBE_SETTLE_S)
         bus.session.put(key, args.payload.encode())
@@ -125,13 +133,13 @@ def main(argv: list[str] | None = None) -> int:
                 path = decode(answers.answer, m.Path)
                 print(f"accepted: the planner published a path of {len(path.poses)} poses")
                 return 0
-            if is_params:
-                value = read_back(bus, key, change, timeout=1.0)
-                if value is not None and not answers.errors:
-                    print(f"accepted: {value}")
-                    return 0
+            if read_back and current(bus, key, change, timeout=1.0) == wanted:
+                print(f"accepted: {change['name']} = {json.dumps(wanted)} (read back)")  # type: ignore[index]
+                return 0
         who = ", ".join(names)
         more = " (no path from the planner yet)" if is_goal else ""
+        if is_params and before is not _MISSING and not read_back:
+            more = f" (the value was {json.dumps(before)} already)"
         print(
             f"no refusal from {who} within {args.timeout:g} s: taken as accepted{more}"
             " (services answer refusals only)"
