@@ -5,7 +5,7 @@ A bad scenario file (:class:`~common.config.ConfigError`), a file that cannot be
 line on stderr, ``tandem <command>: error: …``, and a non-zero exit status: 2 for what the
 person gave (arguments, files), 1 for the deployment (no router, for a tool's session or a
 service's). Anything else is a bug and keeps its traceback. Output cut short by its reader
-(``| head``) is no error.
+(``| head``) is no error; Ctrl-C is exit 130 without a traceback.
 """
 
 from __future__ import annotations
@@ -17,6 +17,7 @@ from collections.abc import Callable
 
 EXIT_USAGE = 2
 EXIT_UNREACHABLE = 1
+EXIT_INTERRUPTED = 130
 
 
 def version() -> str:
@@ -35,6 +36,8 @@ def run(name: str, main: Callable[[list[str]], int | None], argv: list[str]) -> 
 
     try:
         return int(main(argv) or 0)
+    except KeyboardInterrupt:  # Ctrl-C in a tool (services take SIGINT themselves)
+        return EXIT_INTERRUPTED
     except BrokenPipeError:  # the reader left (| head): nothing more to say
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
