@@ -41,8 +41,24 @@ from common.security.zenoh_config import check_plain, secure_client
 
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 CONGESTION = zenoh.CongestionControl.DROP
-"""Every publisher's congestion policy: a full queue towards one receiver drops for it."""
+"""The congestion policy of the control loop's publishers: a full queue towards one receiver
+drops for it."""
+CONGESTION_LATCHED = zenoh.CongestionControl.BLOCK
+"""The congestion policy of a rare message whose receivers keep it as their state (the
+planner's plan): its loss would stall a run, and a wait on a slow receiver holds up no tick."""
 M = TypeVar("M", bound=m.Message)
+
+TX_QUEUE_BATCHES = 16
+"""Batches (64 KiB each) a link's transmission queue holds per priority, zenoh's largest
+(its default: 2): a queue that fills drops (:data:`CONGESTION`) after 1 ms, so it must hold
+the bursts of a receiver that a loaded machine schedules late, such as the niced recorder
+(128 KiB is 40 ms of a 2,400 msg/s stream), and only a stalled receiver loses messages."""
+
+
+def tune_transmission(conf: zenoh.Config) -> None:
+    """Every tandem session's and router's transmission queues (:data:`TX_QUEUE_BATCHES`)."""
+    conf.insert_json5("transport/link/tx/queue/size/data", str(TX_QUEUE_BATCHES))
+
 
 MAX_PAYLOAD_BYTES = 1_000_000
 """Largest payload taken off the bus, bytes (a 10,000-step footstep list fits)."""
@@ -139,6 +155,7 @@ class BusConfig:
         check_plain(self.connect, secure=self.secrets is not None)
         conf = zenoh.Config.from_file(str(self.config_file)) if self.config_file else zenoh.Config()
         conf.insert_json5("mode", f'"{self.mode}"')
+        tune_transmission(conf)
         endpoints = ", ".join(f'"{e}"' for e in self.connect)
         conf.insert_json5("connect/endpoints", f"[{endpoints}]")
         if self.mode == "client":
@@ -221,15 +238,19 @@ class Bus:
 
     # -- publish -----------------------------------------------------------------------------
 
-    def publisher(self, key: str, kind: type[M]) -> TypedPublisher[M]:
+    def publisher(self, key: str, kind: type[M], *, latched: bool = False) -> TypedPublisher[M]:
         """A numbering publisher on ``key`` that drops rather than blocks under congestion.
 
         Delivery is reliable (TCP, no drop on a healthy link); only a receiver whose queue is
         full (a stalled or slow recorder) misses messages, and it sees the gaps. A publisher
-        never waits for the slowest receiver: docs/architecture.md, "The bus layer".
+        never waits for the slowest receiver: docs/architecture.md, "The bus layer". A
+        ``latched`` publisher (:data:`CONGESTION_LATCHED`) blocks instead: a large, rare
+        message the receivers keep, such as a plan, is fragmented, and a fragment dropped on
+        a busy machine loses all of it.
         """
         del kind  # the type documents intent; encoding is by the message itself
-        pub = self.session.declare_publisher(key, congestion_control=CONGESTION)
+        policy = CONGESTION_LATCHED if latched else CONGESTION
+        pub = self.session.declare_publisher(key, congestion_control=policy)
         typed: TypedPublisher[M] = TypedPublisher(pub, self.sender)
         self._declared.append(pub)
         return typed

@@ -45,6 +45,11 @@ class Keys:
     def resume(self) -> str:
         return f"{self.root}/cmd/resume"
 
+    @property
+    def replay_cmd(self) -> str:
+        """Pause / resume a running ``tandem replay --to-bus``."""
+        return f"{self.root}/cmd/replay"
+
     def sim_cmd(self, name: str) -> str:
         """One of :data:`SIM_COMMANDS`."""
         return f"{self.root}/cmd/sim/{name}"
@@ -102,6 +107,10 @@ class Keys:
     def error(self, service: str) -> str:
         return f"{self.root}/{service}/error"
 
+    def log(self, service: str) -> str:
+        """A service's log lines (:class:`~common.messages.LogLine`)."""
+        return f"{self.root}/{service}/log"
+
     def alive(self, service: str) -> str:
         return f"{self.root}/alive/{service}"
 
@@ -134,6 +143,7 @@ _TYPES: list[tuple[re.Pattern[str], type[m.Message]]] = [
         (r"cmd/goal", m.Goal),
         (r"cmd/stop", m.Stop),
         (r"cmd/resume", m.Resume),
+        (r"cmd/replay", m.ReplayCmd),
         (r"cmd/sim/slip", m.SlipCmd),
         (r"cmd/sim/push", m.PushCmd),
         (r"cmd/sim/payload", m.PayloadCmd),
@@ -151,6 +161,7 @@ _TYPES: list[tuple[re.Pattern[str], type[m.Message]]] = [
         (r"planner/footsteps", m.PlannerFootsteps),
         (r"[a-z_]+(\.[12])?/error", m.Error),
         (r"[a-z_]+(\.[12])?/params", m.ParamSet),
+        (r"[a-z_]+(\.[12])?/log", m.LogLine),
     ]
 ]
 

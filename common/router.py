@@ -22,6 +22,7 @@ from pathlib import Path
 
 import zenoh
 
+from common.bus import tune_transmission
 from common.keys import Keys, root_from_env
 from common.logs import get_logger
 from common.security import denials
@@ -44,6 +45,7 @@ def router_config(
     check_plain(listen, secure=secrets is not None)
     conf = zenoh.Config.from_file(config_file) if config_file else zenoh.Config()
     conf.insert_json5("mode", '"router"')
+    tune_transmission(conf)
     conf.insert_json5("listen/endpoints", "[" + ", ".join(f'"{e}"' for e in listen) + "]")
     # Peers find the router by its endpoint, never by multicast on the host's network.
     conf.insert_json5("scouting/multicast/enabled", "false")

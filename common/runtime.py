@@ -20,6 +20,11 @@ SIGINT/SIGTERM set :attr:`Service.stop_event` at once and bound the stop
 (:mod:`common.stopping`); :meth:`close` (also on ``with`` exit) undeclares everything after
 in-flight handlers have returned.
 
+Every log line at ``info`` or above also goes out on ``<root>/<name>/log``
+(:class:`~common.messages.LogLine`, stamped with the service's sim time), at most
+:data:`LOG_RATE` lines a second (a burst of :data:`LOG_BURST`); lines over that are counted
+(``log_dropped``), and stderr still has every one.
+
 A service off the control loop (the recorder, the planner) is made with ``background=True``:
 it lowers its own CPU priority (:data:`BACKGROUND_NICENESS`) before any of its threads exist,
 so on a machine with few cores the simulator, the agents and the MPC run first and it catches
@@ -49,6 +54,59 @@ M = TypeVar("M", bound=m.Message)
 
 BACKGROUND_NICENESS = 10
 """Niceness a background service adds to its own (Linux: every thread it creates later)."""
+EXIT_NAME_IN_USE = 3
+"""Exit status of a service that refused to start: its name's token is alive elsewhere."""
+NAME_RELEASE_S = 3.0
+"""Wall seconds a starting service waits for a token of its name to vanish (a killed
+predecessor's, until the router notices) before it refuses to start."""
+
+
+class NameInUse(SystemExit):
+    """Another process holds this service's liveliness token: two of one name would mix
+    their messages, so this one does not start (exit :data:`EXIT_NAME_IN_USE`)."""
+
+    def __init__(self) -> None:
+        super().__init__(EXIT_NAME_IN_USE)
+
+
+LOG_RATE = 50.0
+"""Log lines a second a service publishes on ``<root>/<name>/log``, on average."""
+LOG_BURST = 200
+"""Log lines a service may publish at once before :data:`LOG_RATE` applies."""
+
+
+class LogChannel:
+    """A logger's sink: each line at ``info`` or above on ``<root>/<name>/log``, bounded.
+
+    Never blocks: a line that arrives while another is being published (another thread, a
+    signal handler on this one) or beyond the rate is dropped and counted.
+    """
+
+    def __init__(self, svc: Service) -> None:
+        self._svc = svc
+        self._pub = svc.bus.publisher(svc.keys.log(svc.name), m.LogLine)
+        self._lock = threading.Lock()
+        self._tokens = float(LOG_BURST)
+        self._last = time.monotonic()
+
+    def __call__(self, level: str, line: str) -> None:
+        if level == "debug":
+            return
+        if not self._lock.acquire(blocking=False):
+            self._svc.counters["log_dropped"] += 1
+            return
+        try:
+            now = time.monotonic()
+            self._tokens = min(LOG_BURST, self._tokens + (now - self._last) * LOG_RATE)
+            self._last = now
+            if self._tokens < 1.0:
+                self._svc.counters["log_dropped"] += 1
+                return
+            self._tokens -= 1.0
+            header = self._pub.header(self._svc._clock_stamp, self._svc.tick)
+            self._pub.put(m.LogLine(header=header, level=level, line=m.clip_text(line)))
+        finally:
+            self._lock.release()
 
 
 class Service:
@@ -93,11 +151,17 @@ class Service:
         self._signal_reason = ""
         """Why a signal stopped the service ("" if none did)."""
         self._signals = StopSignals(self.stop_event, self.log, self._on_signal)
+        self.log.sink = LogChannel(self)
 
     # -- lifecycle ---------------------------------------------------------------------------
 
     def start(self) -> None:
-        """Declare liveliness, status and params; install signal handlers (main thread only)."""
+        """Declare liveliness, status and params; install signal handlers (main thread only).
+
+        Raises :class:`NameInUse` (after logging why) if ``<root>/alive/<name>`` is still
+        declared by another process :data:`NAME_RELEASE_S` after the first look.
+        """
+        self._refuse_if_taken()
         # Handlers first: once the token is up, anyone may ask us to stop.
         if threading.current_thread() is threading.main_thread():
             self._signals.install()
@@ -107,6 +171,25 @@ class Service:
         self.bus.declare_token(self.keys.alive(self.name))
         self.state = "running"
         self.log.info("service up", root=self.keys.root, connect=",".join(self.bus.config.connect))
+
+    def _refuse_if_taken(self) -> None:
+        key = self.keys.alive(self.name)
+        deadline = time.monotonic() + NAME_RELEASE_S
+        while self.bus.alive(key, timeout=2.0):
+            if time.monotonic() >= deadline:
+                self.log.error(
+                    "refusing to start: a service of this name is alive on this router and key"
+                    " root (another run?); stop it, or use another --port / TANDEM_ROOT",
+                    token=key,
+                    connect=",".join(self.bus.config.connect),
+                )
+                raise NameInUse()
+            time.sleep(0.2)
+
+    def reachable(self) -> bool:
+        """Whether the session reaches a router or a peer now (a client: its router)."""
+        info = self.bus.session.info
+        return bool(list(info.routers_zid())) or bool(list(info.peers_zid()))
 
     @property
     def running(self) -> bool:
@@ -137,6 +220,7 @@ class Service:
         with self._inflight_done:
             self._inflight_done.wait_for(lambda: self._inflight == 0, timeout=5.0)
         self.state = "stopped"
+        self.log.sink = None
         self.bus.close()
         if threading.current_thread() is threading.main_thread():
             self._signals.uninstall()
@@ -150,8 +234,9 @@ class Service:
 
     # -- publish / subscribe -----------------------------------------------------------------
 
-    def publisher(self, key: str, kind: type[M]) -> TypedPublisher[M]:
-        return self.bus.publisher(key, kind)
+    def publisher(self, key: str, kind: type[M], *, latched: bool = False) -> TypedPublisher[M]:
+        """See :meth:`common.bus.Bus.publisher`."""
+        return self.bus.publisher(key, kind, latched=latched)
 
     def subscribe(
         self, key: str, kind: type[M], handler: Callable[[str, M], None], *, direct: bool = True

@@ -52,10 +52,11 @@ class Launched:
         prefix: str = "t",
         *,
         sigint_ignored: bool = False,
+        endpoint: str | None = None,
         secrets: Secrets | None = None,
     ) -> None:
         self.secrets = secrets
-        self.endpoint = f"{'tls' if secrets else 'tcp'}/127.0.0.1:{free_port()}"
+        self.endpoint = endpoint or f"{'tls' if secrets else 'tcp'}/127.0.0.1:{free_port()}"
         self.cli_config = write_cli_config(secrets, self.endpoint) if secrets else None
         if secrets is not None:
             args = [*args, "--secrets", str(secrets.root)]
@@ -166,9 +167,10 @@ class Launched:
         return Path(found.group(1))
 
     def pid_of(self, service: str) -> int:
-        found = re.search(rf"{re.escape(service)} is up \(pid (\d+)\)", self.log())
+        """The pid of ``service`` as last started (its start or its latest restart)."""
+        found = re.findall(rf"{re.escape(service)} (?:is up|restarted) \(pid (\d+)", self.log())
         assert found, self.log()[-3000:]
-        return int(found.group(1))
+        return int(found[-1])
 
 
 def arm_range(scenario: cfg.Scenario) -> tuple[float, float]:

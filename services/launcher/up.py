@@ -1,7 +1,7 @@
 """``tandem up``: the whole deployment as separate OS processes on one machine.
 
     tandem up [--scenario FILE] [--lockstep|--realtime] [--rerun spawn|serve|save|none]
-              [--goal X,Y,YAW] [--exit-on-goal] [--timeout S] [--secure | --secrets DIR]
+              [--goal X,Y,YAW] [--exit-on-goal] [--timeout S] [--restart [NAME ...]]
 
 Starts the router, the recorder, the planner, the MPC, both agents and the simulator, each
 its own process reaching the others only through the router; waits until each one's
@@ -10,16 +10,29 @@ sends the goal (``--goal``, else the scenario's); stops everything cleanly on Ct
 when the goal is reached with ``--exit-on-goal``, or after ``--timeout`` wall seconds).
 
 No service outlives the launcher: if it is killed (even by SIGKILL), Linux sends each
-service SIGTERM, and each stops as on Ctrl-C.
+service SIGTERM, and each stops as on Ctrl-C. Every process also appends its log lines to
+the run's log file ``<out>/run-YYYYmmdd-HHMMSS.log`` itself (``TANDEM_LOG_FILE``), so they
+survive a dead launcher.
 
-If a service dies, the launcher says which one with its last log lines, lets the others
-run their safe stop for a moment, stops them (the recorder finishes its file) and exits 1.
-At the end it prints the run's summary from the MCAP (:mod:`services.recorder.analysis`).
+Isolation: a router port already in use is refused before anything starts, and a service
+whose name is alive on the router refuses to start (:class:`common.runtime.NameInUse`).
 
-With ``--secure`` every link is mutual TLS, every service authenticates with its own password
-and the router applies the access control generated from ``common/keys.py`` (a fresh CA and
-passwords in a temporary folder, removed at the end); ``--secrets DIR`` uses a folder made by
-``tandem certs``. The launcher prints the zenoh CLI's config for the operator.
+Supervision (:mod:`services.launcher.restarts`, :mod:`services.launcher.supervision`): the
+router, the planner and the recorder are started again when they die, after a back-off, up
+to ``--max-restarts`` times each; the others too if ``--restart`` names them. Otherwise,
+if a service dies, the launcher says which one with its last log lines, lets the others run
+their safe stop for a moment, stops them (the recorder finishes its file) and exits 1. The
+restarts are in the progress line and the summary. At the end it prints
+the run's summary from the MCAP (:mod:`services.recorder.analysis`).
+
+The stop (Ctrl-C, SIGTERM, the goal, the timeout or a death) signals a stage's services at
+once and waits on one deadline, ``STOP_BUDGET_S`` after the first signal, then kills
+what is left; a second Ctrl-C kills at once.
+
+``--secure`` or ``--secrets DIR``: the run is secure (:mod:`common.security.local`).
+
+Why one file of over 400 lines: it is the one sequence of a run (start, watch, stop) and
+its command line; what it uses lives beside it (children, restarts, supervision, security).
 
 Exit status: 0 goal reached (or stopped by the user), 1 a service died or failed to start,
 2 the timeout passed before the goal was reached.
@@ -28,7 +41,6 @@ Exit status: 0 goal reached (or stopped by the user), 1 a service died or failed
 from __future__ import annotations
 
 import argparse
-import functools
 import math
 import os
 import re
@@ -41,12 +53,27 @@ from common import config as cfg
 from common import messages as m
 from common.bus import Bus, BusConfig
 from common.geometry import wrap_angle
+from common.logs import LOG_FILE_ENV
 from common.net import port_open
 from common.security import local
-from common.security.layout import Secrets
-from common.security.zenoh_config import write_cli_config
 from services.launcher.children import Child, ChildDied, Console
+from services.launcher.restarts import policies
+from services.launcher.supervision import restart_due, stop_all
 from services.recorder.analysis import analyse
+
+
+def run_log_path(out: Path) -> Path:
+    """A new ``<out>/run-YYYYmmdd-HHMMSS[-n].log``, created empty (never an old run's)."""
+    out.mkdir(parents=True, exist_ok=True)
+    stem = time.strftime("run-%Y%m%d-%H%M%S")
+    for n in range(1000):
+        path = out / (f"{stem}.log" if n == 0 else f"{stem}-{n}.log")
+        try:
+            path.open("x").close()
+        except FileExistsError:
+            continue
+        return path
+    raise SystemExit(f"tandem up: no free log file name in {out}")
 
 
 class Deployment:
@@ -55,10 +82,9 @@ class Deployment:
     def __init__(self, args: argparse.Namespace, scenario_path: Path) -> None:
         self.args = args
         self.scenario = cfg.load_scenario(scenario_path)
-        self.console = Console()
-        self.secrets: Secrets | None = None
-        if args.secrets or args.secure:
-            self.secrets = Secrets(args.secrets) if args.secrets else local.fresh_secrets()
+        self.log_path = run_log_path(args.out)
+        self.console = Console(self.log_path)
+        self.secrets = local.for_run(args)
         scheme = "tls" if self.secrets else "tcp"
         self.endpoint = args.endpoint or f"{scheme}/127.0.0.1:{args.port}"
         self.root = args.root or os.environ.get("TANDEM_ROOT", "tandem")
@@ -67,12 +93,13 @@ class Deployment:
             "TANDEM_ZENOH_CONNECT": self.endpoint,
             "TANDEM_ROOT": self.root,
             "PYTHONUNBUFFERED": "1",
-            **({"TANDEM_SECRETS": str(self.secrets.root)} if self.secrets else {}),
+            LOG_FILE_ENV: str(self.log_path.resolve()),
+            **local.env(self.secrets),
         }
         self.goal = self._goal()
         py = [sys.executable, "-m"]
         scen = ["--scenario", str(scenario_path)]
-        rerun = ["--rerun", *args.rerun]
+        rerun = ["--rerun", *args.rerun, *["--ros2"] * args.ros2]
         rerun += [f"--split-s={args.split_s}"] if args.split_s else []  # passed through
         rerun += [f"--split-mb={args.split_mb}"] if args.split_mb else []
         sim_mode = ["--realtime"] if args.realtime else []
@@ -94,7 +121,11 @@ class Deployment:
                 ],
             ),
         ]
-        self.mcap: Path | None = None
+        policy = policies([c.name for c in self.children], args.restart, args.max_restarts)
+        for child in self.children:
+            child.policy = policy[child.name]
+        self.mcaps: list[Path] = []
+        """Every MCAP the recorder opened, in order (a restarted recorder opens a new one)."""
         self.dead: Child | None = None
         self._goal_reached_at: float | None = None
 
@@ -117,11 +148,16 @@ class Deployment:
     def start(self, child: Child) -> None:
         child.start(self.env, self._on_line)
 
+    @property
+    def mcap(self) -> Path | None:
+        """The recorder's latest MCAP (None before it opened one)."""
+        return self.mcaps[-1] if self.mcaps else None
+
     def _on_line(self, child: Child, text: str) -> None:
-        if self.mcap is None and child.name == "recorder":
+        if child.name == "recorder":
             found = re.search(r"msg=recording file=(\S+)", text)
             if found:
-                self.mcap = Path(found.group(1))
+                self.mcaps.append(Path(found.group(1)))
         if not self.args.quiet or "level=warning" in text or "level=error" in text:
             self.console.line(child.name, text)
 
@@ -136,40 +172,42 @@ class Deployment:
         raise RuntimeError(f"router did not listen on {self.endpoint}")
 
     def _check_children(self) -> None:
-        for child in self.children:
-            if child.died():
-                self.dead = child
-                raise ChildDied(child)
+        try:
+            restart_due(self.children, self.start, self.console.own)
+        except ChildDied as died:
+            self.dead = died.child
+            raise
+
+    def restarts(self) -> str:
+        """``name=n`` for each service restarted so far ("" if none)."""
+        return " ".join(f"{c.name}={c.restarts}" for c in self.children if c.restarts)
 
     def stop_all(self) -> None:
-        """SIGINT in stages, waiting for each; SIGKILL stragglers.
-
-        The simulator first (no more ticks, so nobody mistakes the others' exit for a
-        fault), then the controllers and the planner, then the recorder (it has seen
-        everything), the router last.
-        """
-        simulator, router, recorder = self.children[-1], self.children[0], self.children[1]
-        stages = [[simulator], self.children[2:-1], [recorder], [router]]
-        say = functools.partial(self.console.line, "launcher")
-        for stage in stages:
-            for child in stage:
-                child.signal(signal.SIGINT)
-            for child in stage:
-                child.wait(30.0, say)
+        """The staged, bounded stop (:func:`services.launcher.supervision.stop_all`)."""
+        stop_all(self.children, self.console.own)
 
     # -- the run -----------------------------------------------------------------------------
 
     def up(self) -> int:
-        say = lambda text: self.console.line("launcher", text)  # noqa: E731
+        say = self.console.own
+        host, port = self.endpoint.split("/", 1)[1].rsplit(":", 1)
+        if port_open(int(port), host):
+            raise PortInUse(
+                f"{self.endpoint} is in use (another deployment's router?): refusing to start;"
+                " stop it or choose another --port"
+            )
+        say(f"run log: {self.log_path}")
         self.start(self.children[0])
         self._wait_port(15.0)
-        say(f"router up at {self.endpoint}, key root {self.root!r}")
-        secrets = self.secrets.root if self.secrets else None
+        assert self.children[0].popen is not None
+        say(
+            f"router is up (pid {self.children[0].popen.pid}) at {self.endpoint},"
+            f" key root {self.root!r}"
+        )
         if self.secrets is not None:
-            cli = write_cli_config(self.secrets, self.endpoint)
-            say(f"secure: mutual TLS, passwords, access control; CLI: zenoh --config {cli}")
-        config = BusConfig(connect=(self.endpoint,), root=self.root, secrets=secrets)
-        with Bus(config, sender="launcher") as bus:
+            say(local.announce(self.secrets, self.endpoint))
+        secrets = self.secrets.root if self.secrets else None
+        with Bus(BusConfig((self.endpoint,), root=self.root, secrets=secrets), "launcher") as bus:
             self._watch(bus)
             for child in self.children[1:]:
                 self.start(child)
@@ -248,9 +286,11 @@ class Deployment:
         states = [self._states[i].get() for i in (1, 2)]
         fsm = "/".join("-" if s is None else str(s.fsm_state) for s in states)
         dist = "" if error is None else f"  to goal {error[0]:.2f} m {math.degrees(error[1]):.0f}°"
+        restarts = self.restarts()
         self.console.line(
             "launcher",
-            f"sim {truth.header.stamp:7.2f} s  tick {truth.header.tick}{dist}  FSM {fsm}",
+            f"sim {truth.header.stamp:7.2f} s  tick {truth.header.tick}{dist}  FSM {fsm}"
+            + (f"  restarts {restarts}" if restarts else ""),
         )
 
 
@@ -276,6 +316,7 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
     parser.add_argument("--out", type=Path, default=Path("runs"), help="where the MCAP goes")
     parser.add_argument("--split-s", type=float, help="recorder: a new MCAP segment every S s")
     parser.add_argument("--split-mb", type=float, help="recorder: a new segment every MB MiB")
+    parser.add_argument("--ros2", action="store_true", help="recorder: ROS 2 channels too")
     parser.add_argument("--port", type=int, default=7447, help="router port on 127.0.0.1")
     parser.add_argument("--endpoint", help="router endpoint (overrides --port)")
     parser.add_argument("--root", help="key root (default tandem)")
@@ -284,17 +325,27 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
         "--progress-every", type=float, default=2.0, help="wall s between progress lines"
     )
     parser.add_argument("--quiet", action="store_true", help="only warnings and errors of services")
-    security = parser.add_mutually_exclusive_group()
-    security.add_argument(
-        "--secure", action="store_true", help="mutual TLS + passwords + access control"
+    parser.add_argument(
+        "--restart",
+        nargs="*",
+        metavar="NAME",
+        help="restart these services too when they die (no NAME: every one); the router,"
+        " the planner and the recorder always restart",
     )
-    security.add_argument("--secrets", type=Path, help="--secure with a `tandem certs` folder")
+    parser.add_argument(
+        "--max-restarts", type=int, default=5, help="restarts per service (default 5)"
+    )
+    local.add_arguments(parser)
     return parser
+
+
+class PortInUse(RuntimeError):
+    """The router's port already listens: another deployment's, most likely."""
 
 
 def run(args: argparse.Namespace) -> int:
     deployment = Deployment(args, args.scenario)
-    say = lambda text: deployment.console.line("launcher", text)  # noqa: E731
+    say = deployment.console.own
     # Ctrl-C set explicitly: a script's background job (`tandem up &`) starts with SIGINT
     # ignored, and Python keeps an ignored SIGINT ignored.
     signal.signal(signal.SIGINT, signal.default_int_handler)
@@ -309,30 +360,41 @@ def run(args: argparse.Namespace) -> int:
         say(f"SERVICE DIED: {died}; its last lines:")
         for text in died.child.tail:
             say(f"  | {text}")
-        time.sleep(args.grace)  # let the others run their safe stop, on the record
+        try:
+            time.sleep(args.grace)  # let the others run their safe stop, on the record
+        except KeyboardInterrupt:
+            say("Ctrl-C: stopping every service")
+    except PortInUse as exc:
+        say(str(exc))
+        return 1
     except RuntimeError as exc:
         status = 1
         say(f"start-up failed: {exc}")
     finally:
         deployment.stop_all()
-        if deployment.secrets is not None and not args.secrets:
-            local.discard(deployment.secrets)
+        local.finish(deployment.secrets, args)
     say(
         "exit status: "
         + ", ".join(
             f"{c.name}={c.popen.returncode}" for c in deployment.children if c.popen is not None
         )
     )
+    restarts = deployment.restarts()
     if deployment.mcap is not None and deployment.mcap.exists():
         report = analyse(deployment.mcap)
         say("summary:")
         for text in report.lines():
             say(f"  {text}")
+        say(f"  restarts: {restarts or 'none'}")
+        for earlier in deployment.mcaps[:-1]:
+            say(f"  earlier MCAP (the recorder restarted): {earlier}")
         say(f"  MCAP: {deployment.mcap}")
         if status == 0 and deployment.goal is not None and args.exit_on_goal:
             sc = deployment.scenario.planner
             if not report.reached(sc.goal_tolerance_xy, sc.goal_tolerance_yaw):
                 status = 2
+    elif restarts:
+        say(f"restarts: {restarts}")
     if deployment.dead is not None:
         say(f"dead service: {deployment.dead.name}")
     return status
