@@ -205,11 +205,11 @@ class Grants:
 
 
 def _service(keys: Keys, name: str) -> Grants:
-    """What every :class:`common.runtime.Service` does: its error key, status and params
+    """What every :class:`common.runtime.Service` does: its error and log keys, status and params
     queryables, a subscriber on its params, its liveliness token (and a look at it: whether
     its name is already taken)."""
     return Grants(
-        puts=(keys.error(name),),
+        puts=(keys.error(name), keys.log(name)),
         subscribes=(keys.params(name),),
         queryables=(keys.status(name), keys.params(name)),
         tokens=(keys.alive(name),),
