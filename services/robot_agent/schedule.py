@@ -52,12 +52,12 @@ from common.messages import Footstep
 from services.robot_agent.fsm import step_scale
 
 
-def _nominal_xy(step: _Step) -> Array:
-    return np.array([step.nominal.x, step.nominal.y])
-
-
 def _nominal_xy_of(step: Footstep) -> Array:
     return np.array([step.x, step.y])
+
+
+def _nominal_xy(step: _Step) -> Array:
+    return _nominal_xy_of(step.nominal)
 
 
 FootCollision = Callable[[float, float, float], bool]
