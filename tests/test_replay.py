@@ -18,7 +18,7 @@ from common.loop import Composition
 from services.recorder.bus_player import Player
 from services.recorder.mcap_run import RunWriter
 from services.recorder.reading import RecordedMessage, iter_run, read_run
-from services.recorder.rerun_batch import ColumnLogger
+from services.recorder.rerun_batch import ColumnLogger, sim_time_ns
 from services.recorder.rerun_mapping import RerunMapper
 from services.recorder.rerun_sink import RerunTarget, open_stream
 from services.recorder.ros2_names import legal, rmw_zenoh_key, topic
@@ -181,7 +181,7 @@ def test_the_column_scene_is_the_mappers_scene(tmp_path: Path) -> None:
     assert set(columns) == set(one)
     for path, entity in one.items():
         other = columns[path]
-        assert other.sim_time_s == pytest.approx(entity.sim_time_s), path
+        assert other.sim_time_s == entity.sim_time_s, path  # to the nanosecond
         for name, values in entity.columns.items():
             if name.endswith(("centers", "positions", "scalars", "strips", "colors")):
                 got = other.columns[name]
@@ -190,6 +190,14 @@ def test_the_column_scene_is_the_mappers_scene(tmp_path: Path) -> None:
                     np.testing.assert_allclose(
                         np.array(a, dtype=float), np.array(b, dtype=float), atol=1e-6
                     )
+
+
+def test_column_times_round_to_the_nearest_nanosecond_as_set_time_does() -> None:
+    ticks = np.arange(2000)
+    stamps = ticks / 60.0
+    ns = sim_time_ns(stamps).astype(np.int64)
+    assert ns[246] == 4_100_000_000  # 246/60 s, which truncation makes 4.099999999 s
+    assert list(ns) == [round(1e9 * float(t)) for t in stamps]
 
 
 def test_iter_run_takes_a_topic_filter(small_run: Path) -> None:

@@ -30,6 +30,15 @@ GREEN, RED = (0, 200, 0), (230, 0, 0)
 """The ZMP marker inside / outside the support polygon."""
 
 
+
+def sim_time_ns(times: Sequence[float]) -> np.ndarray:
+    """Sim times [s] as ``timedelta64[ns]``, each rounded to the nearest nanosecond.
+
+    Rerun's ``TimeColumn`` truncates a float array to whole nanoseconds (4.1 s becomes
+    4.099999999 s), while ``set_time`` rounds; rounding here makes both paths agree.
+    """
+    return np.rint(np.asarray(times, dtype=float) * 1e9).astype(np.int64).astype("timedelta64[ns]")
+
 class PlanView(msgspec.Struct):
     """The part of an ``MpcPlan`` the scene draws: decoding the rest (the horizons' series,
     checked field by field) took a tenth of a replay."""
@@ -88,7 +97,7 @@ class ColumnLogger:
         if len(times):
             self.rec.send_columns(
                 path,
-                indexes=[rr.TimeColumn("sim_time", duration=np.asarray(times))],
+                indexes=[rr.TimeColumn("sim_time", duration=sim_time_ns(times))],
                 columns=columns,
             )
 
