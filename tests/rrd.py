@@ -57,3 +57,35 @@ def read_rrd(path: Path) -> dict[str, Entity]:
                 entity.columns.setdefault(name, []).append(cols.get(name))
         out[path_] = entity
     return out
+
+
+@dataclass(frozen=True)
+class View:
+    """One view of the blueprint stored in an ``.rrd``."""
+
+    name: str
+    kind: str
+    """Rerun's class identifier: ``3D``, ``TimeSeries``, ``TextLog``, …"""
+    origin: str
+    """The view's space origin, an entity path without its leading slash."""
+
+
+def read_blueprint(path: Path) -> list[View]:
+    """The views of the blueprint store Rerun saved in ``path`` next to the recording."""
+    reader = RrdReader(path)
+    (store,) = reader.blueprints()
+    fields: dict[str, dict[str, object]] = {}
+    for chunk in reader.stream(store=store):
+        batch = chunk.to_record_batch()
+        for name in batch.schema.names:
+            if name.startswith("ViewBlueprint:"):
+                value = batch.column(name).to_pylist()[-1]
+                fields.setdefault(chunk.entity_path, {})[name] = value[0] if value else None
+    return [
+        View(
+            name=str(f.get("ViewBlueprint:display_name")),
+            kind=str(f["ViewBlueprint:class_identifier"]),
+            origin=str(f["ViewBlueprint:space_origin"]),
+        )
+        for f in fields.values()
+    ]

@@ -23,7 +23,7 @@ from services.recorder.rerun_mapping import RerunMapper
 from services.recorder.rerun_sink import RerunTarget, open_stream
 from services.recorder.ros2_names import legal, rmw_zenoh_key, topic
 from tests.malformed import every_key
-from tests.rrd import read_rrd
+from tests.rrd import read_blueprint, read_rrd
 
 KEYS = Keys("tandem")
 
@@ -157,8 +157,11 @@ def test_the_column_scene_is_the_mappers_scene(tmp_path: Path) -> None:
     comp.send_goal((goal.x, goal.y, goal.yaw))
     records = comp.run(40)
 
+    def rrd_of(batch: bool) -> Path:
+        return tmp_path / f"{batch}.rrd"
+
     def scene(batch: bool) -> dict:
-        rrd = tmp_path / f"{batch}.rrd"
+        rrd = rrd_of(batch)
         rec = open_stream(RerunTarget("save", str(rrd)), recording_id="t")
         assert rec is not None
         mapper = RerunMapper(rec, KEYS)
@@ -183,13 +186,16 @@ def test_the_column_scene_is_the_mappers_scene(tmp_path: Path) -> None:
         other = columns[path]
         assert other.sim_time_s == entity.sim_time_s, path  # to the nanosecond
         for name, values in entity.columns.items():
-            if name.endswith(("centers", "positions", "scalars", "strips", "colors")):
+            if name.endswith(
+                ("centers", "positions", "scalars", "strips", "colors", "translation", "half_sizes")
+            ):
                 got = other.columns[name]
                 assert len(got) == len(values), (path, name)
                 for a, b in zip(got, values, strict=True):
                     np.testing.assert_allclose(
                         np.array(a, dtype=float), np.array(b, dtype=float), atol=1e-6
                     )
+    assert set(read_blueprint(rrd_of(True))) == set(read_blueprint(rrd_of(False)))
 
 
 def test_column_times_round_to_the_nearest_nanosecond_as_set_time_does() -> None:

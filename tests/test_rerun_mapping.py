@@ -21,7 +21,8 @@ from common.keys import Keys
 from common.loop import Composition, TickRecord
 from services.recorder.rerun_mapping import RerunMapper
 from services.recorder.rerun_sink import RerunTarget, open_stream
-from tests.rrd import Entity, read_rrd
+from services.recorder.robot_geoms import robot_geoms
+from tests.rrd import Entity, View, read_blueprint, read_rrd
 
 TICKS = 120
 OUTSIDE_TICK = 50
@@ -38,6 +39,7 @@ class Logged:
     path: m.Path
     error: m.Error
     scene: dict[str, Entity]
+    rrd: Path
 
 
 @pytest.fixture(scope="module")
@@ -82,7 +84,7 @@ def logged(tmp_path_factory: pytest.TempPathFactory) -> Logged:
     mapper.log(KEYS.error("central_mpc"), error)
     rec.flush()
     rec.disconnect()
-    return Logged(scenario, records, path, error, read_rrd(Path(rrd)))
+    return Logged(scenario, records, path, error, read_rrd(Path(rrd)), Path(rrd))
 
 
 def close(drawn: list, expected: list) -> None:
@@ -109,7 +111,9 @@ def test_the_map_is_static_with_every_obstacle(logged: Logged) -> None:
         )
 
 
-def test_every_truth_draws_the_table_and_both_torsos_at_its_sim_time(logged: Logged) -> None:
+def test_every_truth_draws_the_table_and_moves_both_robots_at_its_sim_time(
+    logged: Logged,
+) -> None:
     truths = [r.truth for r in logged.records]
     stamps = [t.header.stamp for t in truths]
     table = logged.scene["/world/table"]
@@ -119,13 +123,66 @@ def test_every_truth_draws_the_table_and_both_torsos_at_its_sim_time(logged: Log
         [t.table[2] for t in truths], abs=1e-5
     )
     for i in (1, 2):
-        torso = logged.scene[f"/world/robot{i}/torso"]
-        assert torso.sim_time_s == pytest.approx(stamps, abs=1e-9)
+        body = logged.scene[f"/world/robot{i}/base_link"]
+        assert body.sim_time_s == pytest.approx(stamps, abs=1e-9)
         close(
-            [c[0] for c in torso.columns["Boxes3D:centers"]], [t.robots[i - 1].com for t in truths]
+            [c[0] for c in body.columns["Transform3D:translation"]],
+            [t.robots[i - 1].com for t in truths],
         )
+        angles = [a[0]["angle"] for a in body.columns["Transform3D:rotation_axis_angle"]]
+        assert angles == pytest.approx([t.robots[i - 1].yaw for t in truths], abs=1e-5)
         feet = logged.scene[f"/world/robot{i}/feet"].columns["Boxes3D:centers"]
         assert [len(f) for f in feet] == [len(t.robots[i - 1].feet) for t in truths]
+
+
+def test_each_robot_is_drawn_once_from_the_mjcfs_geoms_under_its_base_link(
+    logged: Logged,
+) -> None:
+    geoms = {g.name: g for g in robot_geoms()}
+    assert {"torso", "head", "pelvis", "l_forearm", "r_wrist"} <= set(geoms)
+    for i in (1, 2):
+        parts = {
+            path.rsplit("/", 1)[1]: entity
+            for path, entity in logged.scene.items()
+            if path.startswith(f"/world/robot{i}/base_link/")
+        }
+        assert set(parts) == set(geoms)
+        assert all(e.static and len(e) == 1 for e in parts.values())
+        torso = parts["torso"]
+        close(torso.columns["Transform3D:translation"][0], [geoms["torso"].pos])
+        close(torso.columns["Boxes3D:half_sizes"][0], [geoms["torso"].size])
+        forearm = parts["l_forearm"].columns
+        assert forearm["Capsules3D:lengths"][0] == pytest.approx([2 * geoms["l_forearm"].size[1]])
+    # the forearms point forward at the carrying posture, the hands where the agents hold them
+    forearm = geoms["l_forearm"]
+    assert forearm.pos[0] > 0.03 and forearm.pos[1] > 0.05
+
+
+def test_the_blueprint_gives_each_scale_its_own_plot(logged: Logged) -> None:
+    views = {v.name: v for v in read_blueprint(logged.rrd)}
+    assert views["scene"].kind == "3D" and views["scene"].origin == "world"
+    plots = [v for v in views.values() if v.kind == "TimeSeries"]
+    series = [
+        p
+        for p, e in logged.scene.items()
+        if p.startswith("/plots/") and "Scalars:scalars" in e.columns
+    ]
+
+    def shown_by(view: View) -> set[str]:
+        return {p for p in series if p.startswith(f"/{view.origin}/")}
+
+    assert set().union(*(shown_by(v) for v in plots)) == set(series)  # every series is plotted
+    assert shown_by(views["CoM distance (m)"]) == {"/plots/com_distance/true"}
+    errors = {p for p in series if "/errors/" in p}
+    assert {
+        "/plots/errors/pair/rp_err_robot1",
+        "/plots/errors/pair/delta_xc",
+        "/plots/errors/zmp/robot2",
+        "/plots/errors/com_tracking/robot1",
+    } <= errors
+    for view in plots:  # an error never shares an axis with a position or a distance
+        shown = shown_by(view)
+        assert shown <= errors or not shown & errors, view
 
 
 def test_the_zmp_marker_is_green_inside_the_support_and_red_outside(logged: Logged) -> None:

@@ -20,7 +20,13 @@ import numpy as np
 import rerun as rr
 
 from common import messages as m
-from services.recorder.rerun_mapping import COLORS, TORSO_HALF, RerunMapper
+from services.recorder.rerun_mapping import (
+    COLORS,
+    RerunMapper,
+    base_link,
+    com_tracking_error,
+    zmp_error,
+)
 
 FOOT_HALF = (0.08, 0.044, 0.005)
 """Half extents of a foot's box, m (the mapper's)."""
@@ -30,7 +36,6 @@ GREEN, RED = (0, 200, 0), (230, 0, 0)
 """The ZMP marker inside / outside the support polygon."""
 
 
-
 def sim_time_ns(times: Sequence[float]) -> np.ndarray:
     """Sim times [s] as ``timedelta64[ns]``, each rounded to the nearest nanosecond.
 
@@ -38,6 +43,7 @@ def sim_time_ns(times: Sequence[float]) -> np.ndarray:
     4.099999999 s), while ``set_time`` rounds; rounding here makes both paths agree.
     """
     return np.rint(np.asarray(times, dtype=float) * 1e9).astype(np.int64).astype("timedelta64[ns]")
+
 
 class PlanView(msgspec.Struct):
     """The part of an ``MpcPlan`` the scene draws: decoding the rest (the horizons' series,
@@ -114,15 +120,12 @@ class ColumnLogger:
             base = f"world/robot{i}"
             color = COLORS[i]
             self._send(
-                f"{base}/torso",
+                base_link(i),
                 t,
                 [
-                    *rr.Boxes3D.columns(
-                        centers=np.array([r.com for r in robots]),
-                        quaternions=_yaw_quaternions([r.yaw for r in robots]),
-                        half_sizes=np.tile(TORSO_HALF, (n, 1)),
-                        colors=np.tile(color, (n, 1)),
-                        fill_mode=[rr.components.FillMode.Solid] * n,
+                    *rr.Transform3D.columns(
+                        translation=np.array([r.com for r in robots]),
+                        quaternion=_yaw_quaternions([r.yaw for r in robots]),
                     )
                 ],
             )
@@ -208,7 +211,13 @@ class ColumnLogger:
             mine = [s for s in states if s.robot == i]
             t = [s.header.stamp for s in mine]
             self._scalars(f"plots/fsm/robot{i}", t, [s.fsm_state for s in mine])
-            self._scalars(f"plots/com_distance/rp_error_robot{i}", t, [s.rp_error[0] for s in mine])
+            self._scalars(f"plots/errors/pair/rp_err_robot{i}", t, [s.rp_error[0] for s in mine])
+            tracked = [s for s in mine if s.com_reference is not None]
+            self._scalars(
+                f"plots/errors/com_tracking/robot{i}",
+                [s.header.stamp for s in tracked],
+                [com_tracking_error(s.com, s.com_reference) for s in tracked],  # type: ignore[arg-type]
+            )
             self._scalars(f"plots/mass/share_robot{i}", t, [s.mass_share for s in mine])
         # The pair's estimate once per tick, when both robots' shares are in (the mapper's rule).
         latest: dict[int, tuple[int, float]] = {}
@@ -233,6 +242,14 @@ class ColumnLogger:
                 self._scalars(
                     f"plots/zmp/robot{i}/{name}", [r[0] for r in rows], [r[1] for r in rows]
                 )
+            errors = [
+                (s, zmp_error(p.zmp_pred, p.zmp_ref, i)) for s, p in zip(t, plans, strict=True)
+            ]
+            self._scalars(
+                f"plots/errors/zmp/robot{i}",
+                [s for s, e in errors if e is not None],
+                [e for _, e in errors if e is not None],
+            )
         self._scalars("plots/mpc/solve_time", t, [p.solve_time_s for p in plans])
         self._scalars("plots/mass/mpc_model", t, [p.mass for p in plans])
-        self._scalars("plots/com_distance/delta_xc", t, [p.delta_xc for p in plans])
+        self._scalars("plots/errors/pair/delta_xc", t, [p.delta_xc for p in plans])

@@ -3,19 +3,32 @@
 The scene, on the ``sim_time`` timeline:
 
 - ``world/obstacles``, ``world/floor``: the scenario's map (static);
-- ``world/robot{i}/torso`` (box at the CoM), ``…/hands`` (points), ``…/feet`` (boxes),
-  ``…/support`` (support polygon), ``…/zmp`` (measured ZMP on the floor);
+- ``world/robot{i}/base_link``: the robot's torso frame (at the CoM, yaw about z), moved by
+  one ``Transform3D`` per truth; under it, logged once and static, the robot's geoms read
+  from common/assets/robot.xml (:mod:`services.recorder.robot_geoms`): ``…/base_link/torso``,
+  ``…/head``, ``…/l_forearm``, …;
+- ``world/robot{i}/hands`` (points), ``…/feet`` (boxes), ``…/support`` (support polygon),
+  ``…/zmp`` (measured ZMP on the floor), all in the world frame;
 - ``world/table``; ``world/path`` (planned path); ``world/footsteps/robot{i}`` (upcoming steps);
-- time series under ``plots/``: ZMP reference / predicted / measured per robot, the CoM
-  distance, the FSM state, estimated vs true mass, and the MPC solve time;
+- time series under ``plots/``, one subtree per scale so that each view's axis fits its
+  quantities: ``plots/zmp/robot{i}`` (ZMP reference / predicted / measured, m, metres of the
+  floor), ``plots/com_distance`` (the true CoM distance, ~0.8 m), ``plots/errors/pair``
+  (RP_err along the carrying axis per robot and the MPC's Δx_c, mm-level, in m),
+  ``plots/errors/zmp`` (the MPC's predicted minus reference ZMP per robot, m),
+  ``plots/errors/com_tracking`` (each robot's estimated CoM off the reference its base
+  holds, m), ``plots/fsm``, ``plots/mass`` (kg), ``plots/mpc`` (solve time, s);
 - ``log/errors``: every ``…/error`` message as a text log.
 
-:func:`blueprint` lays it out: the 3D scene left, the plots stacked right.
+:func:`blueprint` lays it out: the 3D scene and the error log left; right, three rows of
+plots: where things are (ZMP per robot, CoM distance), how far off they are (the errors),
+and how the controllers fare (FSM state, mass, MPC solve time). :func:`open_stream
+<services.recorder.rerun_sink.open_stream>` sends it with every recording, live or replayed.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import rerun as rr
 import rerun.blueprint as rrb
@@ -23,9 +36,10 @@ import rerun.blueprint as rrb
 from common import config as cfg
 from common import messages as m
 from common.keys import Keys
+from services.recorder.robot_geoms import Geom, robot_geoms
 
 TORSO_HALF = (0.05, 0.14, 0.12)
-"""Half extents of the torso box drawn at the CoM, m (Nao-sized)."""
+"""Half extents of the torso box the Foxglove and ROS 2 markers draw at the CoM, m."""
 COLORS = {1: (66, 135, 245), 2: (245, 130, 48)}
 
 
@@ -33,7 +47,18 @@ def _yaw_rotation(yaw: float) -> rr.RotationAxisAngle:
     return rr.RotationAxisAngle(axis=(0.0, 0.0, 1.0), radians=yaw)
 
 
+def base_link(robot: int) -> str:
+    """The entity of robot ``robot``'s torso frame: its geoms hang under it."""
+    return f"world/robot{robot}/base_link"
+
+
 def blueprint() -> rrb.Blueprint:
+    """The viewer's layout: every time-series view has its own origin under ``plots/``, so
+    quantities of different scale never share an axis."""
+
+    def plot(name: str, origin: str) -> rrb.TimeSeriesView:
+        return rrb.TimeSeriesView(name=name, origin=origin)
+
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Vertical(
@@ -42,17 +67,65 @@ def blueprint() -> rrb.Blueprint:
                 row_shares=[4, 1],
             ),
             rrb.Vertical(
-                rrb.TimeSeriesView(name="ZMP robot 1 (m)", origin="plots/zmp/robot1"),
-                rrb.TimeSeriesView(name="ZMP robot 2 (m)", origin="plots/zmp/robot2"),
-                rrb.TimeSeriesView(name="CoM distance (m)", origin="plots/com_distance"),
-                rrb.TimeSeriesView(name="FSM state", origin="plots/fsm"),
-                rrb.TimeSeriesView(name="mass (kg)", origin="plots/mass"),
-                rrb.TimeSeriesView(name="MPC solve time (s)", origin="plots/mpc"),
+                rrb.Horizontal(
+                    plot("ZMP robot 1 (m)", "plots/zmp/robot1"),
+                    plot("ZMP robot 2 (m)", "plots/zmp/robot2"),
+                    plot("CoM distance (m)", "plots/com_distance"),
+                    name="where",
+                ),
+                rrb.Horizontal(
+                    plot("RP_err and Δx_c (m)", "plots/errors/pair"),
+                    plot("ZMP error (m)", "plots/errors/zmp"),
+                    plot("CoM tracking error (m)", "plots/errors/com_tracking"),
+                    name="errors",
+                ),
+                rrb.Horizontal(
+                    plot("FSM state", "plots/fsm"),
+                    plot("mass (kg)", "plots/mass"),
+                    plot("MPC solve time (s)", "plots/mpc"),
+                    name="controllers",
+                ),
             ),
             column_shares=[3, 2],
         ),
         collapse_panels=True,
     )
+
+
+def log_geom(rec: rr.RecordingStream, path: str, geom: Geom, color: tuple[int, int, int]) -> None:
+    """One MJCF geom, static at ``path``: its pose in the parent frame as the entity's
+    transform, its shape centred on the entity's origin (MuJoCo's convention)."""
+    a, b, c = geom.size
+    if geom.kind == "box":
+        shape: rr.AsComponents = rr.Boxes3D(
+            half_sizes=[(a, b, c)], colors=[color], fill_mode="solid"
+        )
+    elif geom.kind in ("sphere", "ellipsoid"):
+        semi = (a, a, a) if geom.kind == "sphere" else (a, b, c)
+        shape = rr.Ellipsoids3D(half_sizes=[semi], colors=[color], fill_mode="solid")
+    elif geom.kind == "capsule":  # Rerun's starts at the origin, MuJoCo's is centred on it
+        shape = rr.Capsules3D(
+            lengths=[2 * b], radii=[a], translations=[(0.0, 0.0, -b)], colors=[color]
+        )
+    else:
+        shape = rr.Cylinders3D(lengths=[2 * b], radii=[a], colors=[color], fill_mode="solid")
+    pose = rr.Transform3D(translation=geom.pos, quaternion=geom.quat)
+    rec.log(path, pose, shape, static=True)
+
+
+def com_tracking_error(com: Sequence[float], reference: Sequence[float]) -> float:
+    """How far the estimated CoM (x, y, m, world) is from the reference its base holds, m."""
+    return math.hypot(com[0] - reference[0], com[1] - reference[1])
+
+
+def zmp_error(
+    pred: Sequence[Sequence[float]], ref: Sequence[Sequence[float]], robot: int
+) -> float | None:
+    """Robot ``robot``'s predicted minus reference ZMP at the horizon's first sample, along
+    the carrying axis, m; None when the plan has no such series."""
+    if len(pred) >= robot and len(ref) >= robot and pred[robot - 1] and ref[robot - 1]:
+        return pred[robot - 1][0] - ref[robot - 1][0]
+    return None
 
 
 class RerunMapper:
@@ -63,8 +136,15 @@ class RerunMapper:
         self.keys = keys or Keys()
         self._mass_shares: dict[int, tuple[int, float]] = {}
         """Each robot's newest (tick, mass share)."""
+        self.log_robots()
 
     # -- static scene ------------------------------------------------------------------------
+
+    def log_robots(self) -> None:
+        """Both robots' geoms from the MJCF, static, under their ``base_link`` entities."""
+        for i in (1, 2):
+            for geom in robot_geoms():
+                log_geom(self.rec, f"{base_link(i)}/{geom.name}", geom, COLORS[i])
 
     def log_scenario(self, scenario: cfg.Scenario) -> None:
         world = scenario.world
@@ -126,14 +206,8 @@ class RerunMapper:
         for i, robot in enumerate(msg.robots, start=1):
             base = f"world/robot{i}"
             self.rec.log(
-                f"{base}/torso",
-                rr.Boxes3D(
-                    centers=[robot.com],
-                    half_sizes=[TORSO_HALF],
-                    rotation_axis_angles=[_yaw_rotation(robot.yaw)],
-                    colors=[COLORS[i]],
-                    fill_mode="solid",
-                ),
+                base_link(i),
+                rr.Transform3D(translation=robot.com, rotation_axis_angle=_yaw_rotation(robot.yaw)),
             )
             self.rec.log(f"{base}/hands", rr.Points3D(robot.hands, radii=[0.015]))
             self.rec.log(
@@ -179,7 +253,12 @@ class RerunMapper:
 
     def _state(self, _key: str, msg: m.RobotState) -> None:
         self.rec.log(f"plots/fsm/robot{msg.robot}", rr.Scalars(msg.fsm_state))
-        self.rec.log(f"plots/com_distance/rp_error_robot{msg.robot}", rr.Scalars(msg.rp_error[0]))
+        self.rec.log(f"plots/errors/pair/rp_err_robot{msg.robot}", rr.Scalars(msg.rp_error[0]))
+        if msg.com_reference is not None:
+            self.rec.log(
+                f"plots/errors/com_tracking/robot{msg.robot}",
+                rr.Scalars(com_tracking_error(msg.com, msg.com_reference)),
+            )
         self.rec.log(f"plots/mass/share_robot{msg.robot}", rr.Scalars(msg.mass_share))
         # The pair's estimate (both robots' eq. 29 shares summed) once per tick, when both are in.
         self._mass_shares[msg.robot] = (msg.header.tick, msg.mass_share)
@@ -193,9 +272,12 @@ class RerunMapper:
                 self.rec.log(f"plots/zmp/robot{i}/reference", rr.Scalars(msg.zmp_ref[i - 1][0]))
             if len(msg.zmp_pred) >= i and msg.zmp_pred[i - 1]:
                 self.rec.log(f"plots/zmp/robot{i}/predicted", rr.Scalars(msg.zmp_pred[i - 1][0]))
+            error = zmp_error(msg.zmp_pred, msg.zmp_ref, i)
+            if error is not None:
+                self.rec.log(f"plots/errors/zmp/robot{i}", rr.Scalars(error))
         self.rec.log("plots/mpc/solve_time", rr.Scalars(msg.solve_time_s))
         self.rec.log("plots/mass/mpc_model", rr.Scalars(msg.mass))
-        self.rec.log("plots/com_distance/delta_xc", rr.Scalars(msg.delta_xc))
+        self.rec.log("plots/errors/pair/delta_xc", rr.Scalars(msg.delta_xc))
 
     def _path(self, _key: str, msg: m.Path) -> None:
         self.rec.log(
