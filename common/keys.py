@@ -93,6 +93,11 @@ class Keys:
         return f"{self.root}/planner/footsteps"
 
     @property
+    def goal_status(self) -> str:
+        """The planner's answer to a goal: distance to go, then reached."""
+        return f"{self.root}/planner/goal_status"
+
+    @property
     def planner_plan(self) -> str:
         """Queryable: a path for a goal."""
         return f"{self.root}/planner/plan"
@@ -159,6 +164,7 @@ _TYPES: list[tuple[re.Pattern[str], type[m.Message]]] = [
         (r"mpc/plan", m.MpcPlan),
         (r"planner/path", m.Path),
         (r"planner/footsteps", m.PlannerFootsteps),
+        (r"planner/goal_status", m.GoalStatus),
         (r"[a-z_]+(\.[12])?/error", m.Error),
         (r"[a-z_]+(\.[12])?/params", m.ParamSet),
         (r"[a-z_]+(\.[12])?/log", m.LogLine),
@@ -264,7 +270,7 @@ def grants(keys: Keys) -> dict[str, Grants]:
         ),
         "planner": _service(keys, "planner")
         + Grants(
-            puts=(keys.planner_path, keys.planner_footsteps),
+            puts=(keys.planner_path, keys.planner_footsteps, keys.goal_status),
             subscribes=(keys.goal, keys.clock, *(keys.state(i) for i in both)),
             queryables=(keys.planner_plan,),
         ),
@@ -272,7 +278,7 @@ def grants(keys: Keys) -> dict[str, Grants]:
         + Grants(subscribes=(keys.everything,), watches=(keys.alive_all,)),
         LAUNCHER: Grants(
             puts=(keys.goal,),
-            subscribes=(keys.truth, *(keys.state(i) for i in both)),
+            subscribes=(keys.truth, *(keys.state(i) for i in both), keys.goal_status),
             watches=(keys.alive("*"),),
         ),
         OPERATOR: Grants(

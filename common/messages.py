@@ -414,6 +414,26 @@ class PlannerFootsteps(Message, kw_only=True):
     """Robot 1's then robot 2's nominal footsteps (world frame)."""
 
 
+class GoalStatus(Message, kw_only=True):
+    """``tandem/planner/goal_status``: how far the pair is from the goal it walks to.
+
+    The planner publishes one when it accepts a goal, one a second of sim time while the
+    pair walks, and one with ``reached`` (then no more until the next goal): the object's
+    centre, as both agents estimate it, within ``planner.goal_tolerance_xy`` and
+    ``goal_tolerance_yaw`` of the goal with both agents standing, for
+    :data:`services.planner.progress.REACHED_HOLD_S`."""
+
+    header: Header
+    goal: Goal
+    """The goal (world frame, heading wrapped)."""
+    distance_m: NonNeg
+    """Distance of the object's estimated centre to the goal, m."""
+    heading_error_rad: NonNeg
+    """|heading error| of the carrying axis, rad."""
+    reached: bool
+    """The goal is reached: this is the goal's last status."""
+
+
 class PlanRequest(Message, kw_only=True):
     """Payload of a get on ``tandem/planner/plan`` (or the selector ``?x=..;y=..;yaw=..``)."""
 

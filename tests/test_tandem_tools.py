@@ -273,10 +273,26 @@ def test_send_a_goal_of_the_wrong_schema_prints_the_planners_refusal(
     assert invalid.returncode == 1 and invalid.stdout.startswith("refused by planner: invalid Goal")
 
 
-def test_send_a_good_goal_is_acknowledged_by_the_planners_path(deployment: Deployment) -> None:
-    # Last: the robots walk from here on.
+def test_send_a_good_goal_is_acknowledged_then_answered_when_reached(
+    deployment: Deployment,
+) -> None:
+    # Last: the robots walk from here on. A short walk: 0.3 m straight ahead of the start.
     result = deployment.tandem(
-        "send", "cmd/goal", '{"x": 1.3, "y": 0.7, "yaw": 0.0}', "--timeout", "30"
+        "send",
+        "cmd/goal",
+        '{"x": 1.1, "y": 0.7, "yaw": 0.0}',
+        "--timeout",
+        "30",
+        "--reach-timeout",
+        "60",
+        timeout=90,
     )
     assert result.returncode == 0, result.stdout + result.stderr
-    assert result.stdout.startswith("accepted: the planner published a path of ")
+    lines = result.stdout.splitlines()
+    assert lines[0].startswith("accepted: the planner published a path of "), lines
+    reached = lines[-1]
+    assert reached.startswith("goal reached: ") and "(the agents' estimate)" in reached, lines
+    distance = float(reached.split()[2])
+    assert distance <= 0.05  # planner.goal_tolerance_xy
+    log = deployment.log()
+    assert "to goal " in log and "goal reached (planner): 1.1, 0.7, 0 within" in log, log[-2000:]

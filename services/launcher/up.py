@@ -5,7 +5,9 @@
 
 Starts the router, the recorder, the planner, the MPC, both agents and the simulator, each
 its own process reaching the others only through the router; waits until each one's
-liveliness token is up; prints their logs with a coloured prefix and a progress line;
+liveliness token is up; prints their logs with a coloured prefix and a progress line
+(with the distance to the goal the planner follows, whoever sent it: its
+``planner/goal_status``, and ``goal reached`` when it says so);
 sends the goal (``--goal``, else the scenario's); stops everything cleanly on Ctrl-C (or
 when the goal is reached with ``--exit-on-goal``, or after ``--timeout`` wall seconds).
 
@@ -128,6 +130,8 @@ class Deployment:
         """Every MCAP the recorder opened, in order (a restarted recorder opens a new one)."""
         self.dead: Child | None = None
         self._goal_reached_at: float | None = None
+        self._announced: m.GoalStatus | None = None
+        """The planner's last ``reached`` status said on the console."""
 
     def _goal(self) -> tuple[float, float, float] | None:
         if self.args.no_goal:
@@ -237,6 +241,7 @@ class Deployment:
         keys = bus.keys
         self._truth = bus.latest(keys.truth, m.Truth)
         self._states = {i: bus.latest(keys.state(i), m.RobotState) for i in (1, 2)}
+        self._goal_status = bus.latest(keys.goal_status, m.GoalStatus)
 
     def _goal_error(self) -> tuple[float, float] | None:
         truth = self._truth.get()
@@ -255,6 +260,7 @@ class Deployment:
             self._check_children()
             now = time.monotonic()
             error = self._goal_error()
+            self._say_reached()
             if now - last_print >= args.progress_every:
                 last_print = now
                 self._print_progress(error)
@@ -279,13 +285,30 @@ class Deployment:
         self._goal_reached_at = None
         return False
 
+    def _say_reached(self) -> None:
+        """``goal reached`` on the console once per goal the planner says is reached."""
+        status = self._goal_status.get()
+        if status is not None and status.reached and status is not self._announced:
+            self._announced = status
+            g = status.goal
+            self.console.line(
+                "launcher",
+                f"goal reached (planner): {g.x:g}, {g.y:g}, {g.yaw:g} within"
+                f" {status.distance_m:.3f} m {math.degrees(status.heading_error_rad):.1f}°",
+            )
+
     def _print_progress(self, error: tuple[float, float] | None) -> None:
         truth = self._truth.get()
         if truth is None:
             return
         states = [self._states[i].get() for i in (1, 2)]
         fsm = "/".join("-" if s is None else str(s.fsm_state) for s in states)
+        status = self._goal_status.get()
+        if status is not None:  # the goal the planner follows, whoever sent it
+            error = (status.distance_m, status.heading_error_rad)
         dist = "" if error is None else f"  to goal {error[0]:.2f} m {math.degrees(error[1]):.0f}°"
+        if status is not None and status.reached:
+            dist += " (reached)"
         restarts = self.restarts()
         self.console.line(
             "launcher",

@@ -5,6 +5,9 @@
 - ``<root>/cmd/goal`` (:class:`~common.messages.Goal`, typed by a person with the zenoh CLI):
   plan from the pair's current estimated pose (the agents' ``state``; the scenario's start
   until they speak) and publish ``<root>/planner/path`` and ``<root>/planner/footsteps``.
+- ``<root>/planner/goal_status`` (:class:`~common.messages.GoalStatus`): the answer to the
+  goal planned: its distance to go at once and every second of sim time, then ``reached``
+  once the pair stands at it (:mod:`services.planner.progress`, from the agents' estimates).
 - ``<root>/planner/plan`` (queryable): a path for the goal in the payload
   (:class:`~common.messages.PlanRequest`) or the selector (``?x=2;y=1;yaw=0``); nothing is
   published. Refusals are error replies.
@@ -37,6 +40,7 @@ from common.geometry import wrap_angle
 from common.pair import center_pose
 from common.runtime import Service
 from services.planner.footsteps import plan_footsteps, planner_footsteps_message
+from services.planner.progress import GoalProgress, Progress
 from services.planner.search import Planner, PlanResult
 
 
@@ -61,11 +65,17 @@ class PlannerService:
         """The last goal planned (None before the first)."""
         self._last_plan: dict[int, tuple[int, bool]] = {}
         """Per robot, its latest state's tick and whether it walked a plan."""
+        self._walking: dict[int, bool] = {}
+        """Per robot, whether its latest state says it steps."""
+        pc = svc.scenario.planner
+        self.progress = GoalProgress(pc.goal_tolerance_xy, pc.goal_tolerance_yaw)
         keys = svc.keys
         # The plan is what the agents walk until the next one: latched (it blocks rather
         # than drops under congestion, common.bus.CONGESTION_LATCHED).
         self.path_pub = svc.publisher(keys.planner_path, m.Path, latched=True)
         self.steps_pub = svc.publisher(keys.planner_footsteps, m.PlannerFootsteps, latched=True)
+        # The answer a person waits on: rare and small, never dropped.
+        self.status_pub = svc.publisher(keys.goal_status, m.GoalStatus, latched=True)
         svc.subscribe(keys.goal, m.Goal, self.on_goal, direct=False)  # planning takes a while
         svc.subscribe(keys.clock, m.Clock, self.on_clock)
         for robot in (1, 2):
@@ -82,9 +92,17 @@ class PlannerService:
         has_plan = state.plan_stamp is not None
         with self._lock:
             self._estimates[state.robot] = (state.com[0], state.com[1], state.com[2])
+            self._walking[state.robot] = state.walking
             tick, had_plan = self._last_plan.get(state.robot, (-1, False))
             self._last_plan[state.robot] = (state.header.tick, has_plan)
             goal = self._goal
+            progress = None
+            if len(self._estimates) == 2:
+                centre = center_pose(self._estimates[1], self._estimates[2])
+                standing = not any(self._walking.values())
+                progress = self.progress.update(state.header.stamp, centre, standing)
+        if progress is not None:
+            self._publish_status(progress, state.header.stamp, state.header.tick)
         if had_plan and not has_plan and state.header.tick >= tick and goal is not None:
             threading.Thread(
                 target=self._replan, args=(state.robot, goal), name="replan", daemon=True
@@ -134,8 +152,11 @@ class PlannerService:
         self.steps_pub.put(
             planner_footsteps_message(steps1, steps2, self.steps_pub.header(stamp, tick))
         )
+        centre = self.current_start()
         with self._lock:
             self._goal = goal
+            progress = self.progress.start((goal.x, goal.y, goal.yaw), centre, stamp)
+        self._publish_status(progress, stamp, tick)
         self.svc.counters["plans"] += 1
         self.svc.log.info(
             "planned",
@@ -144,6 +165,25 @@ class PlannerService:
             expansions=result.expansions,
             steps=len(steps1),
         )
+
+    def _publish_status(self, progress: Progress, stamp: float, tick: int) -> None:
+        x, y, yaw = progress.goal
+        self.status_pub.put(
+            m.GoalStatus(
+                header=self.status_pub.header(stamp, tick),
+                goal=m.Goal(x=x, y=y, yaw=yaw),
+                distance_m=progress.distance_m,
+                heading_error_rad=progress.heading_error_rad,
+                reached=progress.reached,
+            )
+        )
+        if progress.reached:
+            self.svc.log.info(
+                "goal reached",
+                goal=f"{x:.3f},{y:.3f},{yaw:.3f}",
+                distance_m=round(progress.distance_m, 4),
+                heading_error_rad=round(progress.heading_error_rad, 4),
+            )
 
     def on_plan_query(self, query: zenoh.Query) -> None:
         """Reply with the path; a refusal raises (the runtime replies with the error)."""
