@@ -19,6 +19,7 @@ from common import config as cfg
 from common import messages as m
 from common.keys import Keys
 from common.loop import Composition, TickRecord
+from common.robot_model import NOMINAL_HAND
 from services.recorder.rerun_mapping import RerunMapper
 from services.recorder.rerun_sink import RerunTarget, open_stream
 from services.recorder.robot_geoms import robot_geoms
@@ -153,9 +154,20 @@ def test_each_robot_is_drawn_once_from_the_mjcfs_geoms_under_its_base_link(
         close(torso.columns["Boxes3D:half_sizes"][0], [geoms["torso"].size])
         forearm = parts["l_forearm"].columns
         assert forearm["Capsules3D:lengths"][0] == pytest.approx([2 * geoms["l_forearm"].size[1]])
-    # the forearms point forward at the carrying posture, the hands where the agents hold them
-    forearm = geoms["l_forearm"]
-    assert forearm.pos[0] > 0.03 and forearm.pos[1] > 0.05
+    # at the carrying posture, each wrist capsule ends at the grip point the agents hold
+    for side in ("l", "r"):
+        wrist = geoms[f"{side}_wrist"]
+        half = wrist.size[1]
+        ends = [np.array(wrist.pos) + _rotate(wrist.quat, (0.0, 0.0, h)) for h in (half, -half)]
+        hand = np.array(NOMINAL_HAND[f"{side}_hand"])
+        assert min(np.linalg.norm(e - hand) for e in ends) < 1e-3, (side, ends, hand)
+
+
+def _rotate(quat: tuple[float, float, float, float], v: tuple[float, float, float]) -> np.ndarray:
+    """``v`` rotated by the unit quaternion ``quat`` (x, y, z, w)."""
+    q, w = np.array(quat[:3]), quat[3]
+    u = np.array(v)
+    return u + 2 * w * np.cross(q, u) + 2 * np.cross(q, np.cross(q, u))
 
 
 def test_the_blueprint_gives_each_scale_its_own_plot(logged: Logged) -> None:
