@@ -1,0 +1,139 @@
+"""Where each process runs (the paper's Fig. 2): a placement file (TOML) names the hosts,
+the services on each, and which hosts' routers each host's router connects to.
+
+    port = 7447                       # every router's port on its host
+    operator = "central"              # the host whose router the launcher and the CLI use
+
+    [hosts.central]
+    services = ["central_mpc", "planner", "recorder"]
+
+    [hosts.robot1]
+    services = ["robot_agent.1"]
+    uplinks = ["central"]             # its router connects to central's router
+    address = "192.168.1.11"          # optional: its address on real hosts
+
+Every host runs a router; the host's services connect to their own router on the host
+(``tls/127.0.0.1:<port>``), and a router reaches the router of each of its ``uplinks``. Each
+uplink is one link between two hosts (in ``tandem up --placement``, a veth pair between two
+network namespaces). :func:`load_placement` checks the file and names the field at fault.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+
+import msgspec
+
+from common.keys import SERVICES
+
+PLACEMENTS = Path(__file__).resolve().parent.parent / "placements"
+FIG2 = PLACEMENTS / "fig2.toml"
+"""The paper's Fig. 2: central PC, two robots, and the world (the simulator)."""
+
+
+class PlacementError(ValueError):
+    """A placement file that cannot be read or is not a valid placement."""
+
+
+class Host(msgspec.Struct, forbid_unknown_fields=True, kw_only=True, frozen=True):
+    """One machine: its services and the hosts whose routers its router connects to."""
+
+    services: tuple[str, ...] = ()
+    uplinks: tuple[str, ...] = ()
+    address: str | None = None
+    """Its address on real hosts (what the other hosts' routers connect to), or None."""
+
+
+class Placement(msgspec.Struct, forbid_unknown_fields=True, kw_only=True, frozen=True):
+    """Hosts by name, every router's port, and the operator's host."""
+
+    hosts: dict[str, Host]
+    port: int = 7447
+    operator: str = "central"
+
+    def host_of(self, service: str) -> str:
+        """The host ``service`` runs on."""
+        return next(name for name, host in self.hosts.items() if service in host.services)
+
+    def links(self) -> list[tuple[str, str]]:
+        """Each link (host, uplink host), in file order."""
+        return [(name, up) for name, host in self.hosts.items() for up in host.uplinks]
+
+
+def check(placement: Placement, source: str = "<placement>") -> Placement:
+    """``placement`` if every service runs on exactly one host, every uplink names another
+    host, host names are short lowercase words, and all hosts are connected; else
+    :class:`PlacementError` naming the field."""
+    seen: dict[str, str] = {}
+    for name, host in placement.hosts.items():
+        if not name.isascii() or not name.isalnum() or not name.islower() or len(name) > 8:
+            raise PlacementError(
+                f"{source}: hosts.{name}: a host name is 1-8 lowercase letters or digits"
+            )
+        for service in host.services:
+            if service not in SERVICES:
+                raise PlacementError(
+                    f"{source}: hosts.{name}.services: unknown service {service!r}"
+                    f" (one of {', '.join(SERVICES)})"
+                )
+            if service in seen:
+                raise PlacementError(
+                    f"{source}: hosts.{name}.services: {service} is on hosts.{seen[service]} too"
+                )
+            seen[service] = name
+        for up in host.uplinks:
+            if up not in placement.hosts or up == name:
+                raise PlacementError(f"{source}: hosts.{name}.uplinks: no other host {up!r}")
+    missing = [s for s in SERVICES if s not in seen]
+    if missing:
+        raise PlacementError(f"{source}: hosts: no host runs {', '.join(missing)}")
+    if placement.operator not in placement.hosts:
+        raise PlacementError(f"{source}: operator: no host {placement.operator!r}")
+    if not 1 <= placement.port <= 65535:
+        raise PlacementError(f"{source}: port: {placement.port} is not a TCP port")
+    _check_connected(placement, source)
+    return placement
+
+
+def _check_connected(placement: Placement, source: str) -> None:
+    reached = {placement.operator}
+    links = placement.links()
+    grown = True
+    while grown:
+        grown = False
+        for a, b in links:
+            if (a in reached) != (b in reached):
+                reached |= {a, b}
+                grown = True
+    apart = sorted(set(placement.hosts) - reached)
+    if apart:
+        raise PlacementError(f"{source}: hosts.{apart[0]}.uplinks: no link reaches the operator")
+
+
+def placement_from_dict(raw: dict, source: str = "<dict>") -> Placement:
+    """Validate a plain mapping as a placement (each host on its own, so that an error names
+    the host: msgspec's paths leave out a mapping's keys)."""
+    hosts = raw.get("hosts") if isinstance(raw, dict) else None
+    if isinstance(hosts, dict):
+        for name, host in hosts.items():
+            try:
+                msgspec.convert(host, Host, strict=True)
+            except msgspec.ValidationError as exc:
+                where = str(exc).replace("$.", f"hosts.{name}.").replace("- at `$`", "")
+                raise PlacementError(f"{source}: hosts.{name}: {where}") from exc
+    try:
+        placement = msgspec.convert(raw, Placement, strict=True)
+    except msgspec.ValidationError as exc:
+        raise PlacementError(f"{source}: {exc}") from exc
+    return check(placement, source)
+
+
+def load_placement(path: str | Path = FIG2) -> Placement:
+    """Read and check a placement file (TOML)."""
+    path = Path(path)
+    try:
+        raw = tomllib.loads(path.read_text())
+    except (OSError, tomllib.TOMLDecodeError) as exc:
+        raise PlacementError(f"{path}: {exc}") from exc
+    return placement_from_dict(raw, str(path))
