@@ -11,11 +11,19 @@ CA, a user name and password, and applies the access control generated from
 :func:`common.keys.grants` for the key root (``TANDEM_ROOT``); what it refuses is logged
 (:mod:`common.security.denials`). Without it the router listens on loopback only, unless
 ``TANDEM_INSECURE=1`` (:func:`common.security.zenoh_config.check_plain`).
+
+Across hosts (docs/architecture.md, "Placement") a router also connects to other routers:
+``--connect`` (repeatable) or ``TANDEM_ROUTER_CONNECT`` (comma-separated). Secure, its
+``--host`` is then its own name ``router.<host>`` (:func:`common.security.acl.router_user`):
+its certificate's and the user it authenticates as there; and it trusts as relays the other
+routers of the secrets folder (every ``router.*`` user of its password dictionary): each
+router checks its own clients' acts, relays carry the rest.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import threading
 from pathlib import Path
@@ -26,11 +34,18 @@ from common.bus import tune_transmission
 from common.keys import Keys, root_from_env
 from common.logs import get_logger
 from common.security import denials
+from common.security.acl import router_user
 from common.security.layout import Secrets
 from common.security.zenoh_config import check_plain, secure_router
 from common.stopping import StopSignals
 
 DEFAULT_LISTEN = "tcp/127.0.0.1:7447"
+
+
+def relays(secrets: Secrets) -> tuple[str, ...]:
+    """The routers' users in the secrets folder's password dictionary."""
+    names = (line.split(":", 1)[0] for line in secrets.dictionary.read_text().splitlines())
+    return tuple(n for n in names if n.startswith(router_user("")))
 
 
 def router_config(
@@ -39,18 +54,24 @@ def router_config(
     secrets: Secrets | None = None,
     host: str = "localhost",
     root: str | None = None,
+    connect: list[str] | None = None,
 ) -> zenoh.Config:
-    """The router's zenoh config; secure (TLS, passwords, access control) with ``secrets``.
-    Raises :class:`~common.security.zenoh_config.InsecureLink` for a plain link off the host."""
-    check_plain(listen, secure=secrets is not None)
+    """The router's zenoh config; secure (TLS, passwords, access control) with ``secrets``;
+    linked to the routers at ``connect``. Raises
+    :class:`~common.security.zenoh_config.InsecureLink` for a plain link off the host."""
+    connect = connect or []
+    check_plain([*listen, *connect], secure=secrets is not None)
     conf = zenoh.Config.from_file(config_file) if config_file else zenoh.Config()
     conf.insert_json5("mode", '"router"')
     tune_transmission(conf)
     conf.insert_json5("listen/endpoints", "[" + ", ".join(f'"{e}"' for e in listen) + "]")
     # Peers find the router by its endpoint, never by multicast on the host's network.
     conf.insert_json5("scouting/multicast/enabled", "false")
+    if connect:
+        conf.insert_json5("connect/endpoints", json.dumps(connect))
     if secrets is not None:
-        secure_router(conf, secrets, host, Keys(root or root_from_env()))
+        user = host if host.startswith(router_user("")) else None
+        secure_router(conf, secrets, host, Keys(root or root_from_env()), relays(secrets), user)
     return conf
 
 
@@ -60,6 +81,11 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
         "--listen",
         action="append",
         help="endpoint to listen on (repeatable; default tcp/127.0.0.1:7447)",
+    )
+    parser.add_argument(
+        "--connect",
+        action="append",
+        help="another router's endpoint to link with (repeatable; TANDEM_ROUTER_CONNECT)",
     )
     parser.add_argument("--config", help="zenoh JSON5 config file applied first")
     parser.add_argument(
@@ -88,16 +114,20 @@ def run(args: argparse.Namespace) -> int:
         for e in os.environ.get("TANDEM_ROUTER_LISTEN", DEFAULT_LISTEN).split(",")
         if e.strip()
     ]
+    connect = args.connect or [
+        e.strip() for e in os.environ.get("TANDEM_ROUTER_CONNECT", "").split(",") if e.strip()
+    ]
     stop = threading.Event()
     StopSignals(stop, log).install()
     secrets = Secrets(args.secrets) if args.secrets else None
-    conf = router_config(listen, args.config, secrets, args.host)
+    conf = router_config(listen, args.config, secrets, args.host, connect=connect)
     if secrets is not None and not args.no_refusal_log:
         denials.capture(log)
     session = zenoh.open(conf)
     log.info(
         "router up",
         listen=",".join(listen),
+        connect=",".join(connect) or "-",
         zid=str(session.zid()),
         security="tls+usrpwd+acl" if secrets else "none (loopback)",
     )

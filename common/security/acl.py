@@ -60,12 +60,44 @@ def discovery_rule(user: str, keys: Keys) -> dict[str, Any]:
     }
 
 
-def access_control(keys: Keys, users: dict[str, Grants] | None = None) -> dict[str, Any]:
+RELAYED = tuple(dict.fromkeys(m for pair in ACTS.values() for flow in pair for m in flow))
+"""Every kind of zenoh message a relay (another router) may carry."""
+
+
+def relay_rule(user: str, keys: Keys) -> dict[str, Any]:
+    """Another router of the deployment (:func:`router_user`) carries everything under the
+    root both ways: each router applies the users' rules to its own clients, so what a relay
+    brings was checked at its edge. A relay is known by its certificate's common name (its
+    user name, a certificate only routers hold): on a link it opened itself a router learns
+    the other's certificate, not a user name."""
+    return {
+        "id": f"{user}:relay",
+        "messages": list(RELAYED),
+        "flows": ["ingress", "egress"],
+        "permission": "allow",
+        "key_exprs": [keys.everything],
+    }
+
+
+def router_user(host: str) -> str:
+    """A host's router: the bus user it authenticates as on another router, and the common
+    name of its certificate."""
+    return f"router.{host}"
+
+
+def access_control(
+    keys: Keys, users: dict[str, Grants] | None = None, relays: tuple[str, ...] = ()
+) -> dict[str, Any]:
     """The ``access_control`` section of the router's zenoh config for the key root of
-    ``keys``: enabled, default deny, a subject per user (by its authenticated user name)."""
+    ``keys``: enabled, default deny, a subject per user (by its authenticated user name), and
+    one per relay (another router's user, :func:`relay_rule`)."""
     users = grants(keys) if users is None else users
     rules: list[dict[str, Any]] = []
     subjects, policies = [], []
+    for relay in relays:
+        rules.append(relay_rule(relay, keys))
+        subjects.append({"id": relay, "cert_common_names": [relay]})
+        policies.append({"id": relay, "rules": [f"{relay}:relay"], "subjects": [relay]})
     for user, grant in users.items():
         own = [*user_rules(user, grant), discovery_rule(user, keys)]
         rules += own

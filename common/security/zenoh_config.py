@@ -78,18 +78,30 @@ def client_settings(secrets: Secrets, host: str, user: str) -> dict[str, Any]:
     }
 
 
-def router_settings(secrets: Secrets, host: str, keys: Keys) -> dict[str, Any]:
+def router_settings(
+    secrets: Secrets, host: str, keys: Keys, relays: tuple[str, ...] = (), user: str | None = None
+) -> dict[str, Any]:
     """TLS listening with the host's certificate, client certificates required, the password
-    dictionary, and the access control for ``keys``' root."""
+    dictionary, and the access control for ``keys``' root; ``relays``: the users of the other
+    routers it links with (:func:`common.security.acl.relay_rule`). With ``user`` it also
+    connects to other routers, with the host's certificate and that user's password."""
+    tls = {
+        "root_ca_certificate": str(secrets.ca),
+        "listen_certificate": str(secrets.host_cert(host)),
+        "listen_private_key": str(secrets.host_key(host)),
+        "enable_mtls": True,
+    }
+    auth: dict[str, Any] = {"dictionary_file": str(secrets.dictionary)}
+    if user is not None:
+        tls |= {
+            "connect_certificate": str(secrets.host_cert(host)),
+            "connect_private_key": str(secrets.host_key(host)),
+        }
+        auth |= {"user": user, "password": secrets.password(user)}
     return {
-        "transport/link/tls": {
-            "root_ca_certificate": str(secrets.ca),
-            "listen_certificate": str(secrets.host_cert(host)),
-            "listen_private_key": str(secrets.host_key(host)),
-            "enable_mtls": True,
-        },
-        "transport/auth/usrpwd": {"dictionary_file": str(secrets.dictionary)},
-        "access_control": access_control(keys),
+        "transport/link/tls": tls,
+        "transport/auth/usrpwd": auth,
+        "access_control": access_control(keys, relays=relays),
     }
 
 
@@ -97,8 +109,15 @@ def secure_client(conf: zenoh.Config, secrets: Secrets, host: str, user: str) ->
     return _insert(conf, client_settings(secrets, host, user))
 
 
-def secure_router(conf: zenoh.Config, secrets: Secrets, host: str, keys: Keys) -> zenoh.Config:
-    return _insert(conf, router_settings(secrets, host, keys))
+def secure_router(
+    conf: zenoh.Config,
+    secrets: Secrets,
+    host: str,
+    keys: Keys,
+    relays: tuple[str, ...] = (),
+    user: str | None = None,
+) -> zenoh.Config:
+    return _insert(conf, router_settings(secrets, host, keys, relays, user))
 
 
 def write_cli_config(

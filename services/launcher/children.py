@@ -58,6 +58,7 @@ class Console:
 
     def __init__(self, log_file: Path | None = None) -> None:
         self.colour = sys.stdout.isatty() and os.environ.get("NO_COLOR") is None
+        self.log_path = log_file
         self._lock = threading.Lock()
         self._logfmt = Logger("launcher")  # formats the launcher's lines for the file
         self._fd = (
@@ -85,6 +86,8 @@ class Child:
 
     name: str
     argv: list[str]
+    env: dict[str, str] = field(default_factory=dict)
+    """Its own environment, over the run's."""
     policy: RestartPolicy = field(default_factory=lambda: RestartPolicy(restart=False))
     popen: subprocess.Popen | None = None
     tail: collections.deque[str] = field(default_factory=lambda: collections.deque(maxlen=30))
@@ -99,7 +102,7 @@ class Child:
         """Start the process; a daemon thread passes each line it prints to ``on_line``."""
         self.popen = subprocess.Popen(
             self.argv,
-            env=env,
+            env={**env, **self.env},
             stdout=subprocess.PIPE,
             stderr=subprocess.STDOUT,
             text=True,

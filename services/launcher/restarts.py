@@ -19,7 +19,15 @@ from dataclasses import dataclass
 from common.runtime import EXIT_NAME_IN_USE
 
 RESTART_BY_DEFAULT = frozenset({"router", "planner", "recorder"})
-"""Services restarted when they die, without ``--restart``."""
+"""Services restarted when they die, without ``--restart`` (and every host's router,
+``router.<host>``, of a placement)."""
+
+
+def is_router(name: str) -> bool:
+    """``router``, or a placement's ``router.<host>``."""
+    return name == "router" or name.startswith("router.")
+
+
 BACKOFF_S = 0.5
 """Wall seconds before a service's first restart."""
 BACKOFF_MAX_S = 8.0
@@ -53,6 +61,8 @@ def policies(
     if unknown:
         raise SystemExit(f"tandem up: --restart: no service {', '.join(sorted(unknown))}")
     return {
-        name: RestartPolicy(name in RESTART_BY_DEFAULT or name in extra, max_restarts)
+        name: RestartPolicy(
+            name in RESTART_BY_DEFAULT or is_router(name) or name in extra, max_restarts
+        )
         for name in names
     }

@@ -12,6 +12,7 @@ from collections.abc import Callable, Sequence
 
 from common.stopping import STOP_DEADLINE_S
 from services.launcher.children import Child, ChildDied, stop_stage
+from services.launcher.restarts import is_router
 
 STOP_BUDGET_S = STOP_DEADLINE_S + 3.0
 """Wall seconds from the first stop signal until the launcher kills what still runs: every
@@ -53,19 +54,21 @@ def restart_due(
 def stop_all(children: Sequence[Child], say: Callable[[str], None]) -> None:
     """SIGINT in stages, on one deadline; SIGKILL stragglers; a second Ctrl-C kills all.
 
-    ``children`` in the launcher's order: router, recorder, planner, MPC, agents, simulator.
     The simulator first (no more ticks, so nobody mistakes the others' exit for a fault),
     then the controllers and the planner, then the recorder (it has seen everything), the
     router last. Each stage waits for its services together, the first two at most
     :data:`STAGE_WAIT_S`; everything still running :data:`STOP_BUDGET_S` after the first
     signal is killed, so the stop is bounded whatever has died or hangs.
     """
-    router, recorder, simulator = children[0], children[1], children[-1]
+    routers = [c for c in children if is_router(c.name)]
+    simulator = [c for c in children if c.name == "simulator"]
+    recorder = [c for c in children if c.name == "recorder"]
+    others = [c for c in children if c not in (*routers, *simulator, *recorder)]
     stages = [
-        ([simulator], STAGE_WAIT_S),
-        (list(children[2:-1]), STAGE_WAIT_S),
-        ([recorder], STOP_BUDGET_S),
-        ([router], STOP_BUDGET_S),
+        (simulator, STAGE_WAIT_S),
+        (others, STAGE_WAIT_S),
+        (recorder, STOP_BUDGET_S),
+        (routers, STOP_BUDGET_S),
     ]
     for child in children:
         child.restart_at = None

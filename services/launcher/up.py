@@ -31,6 +31,11 @@ what is left; a second Ctrl-C kills at once.
 
 ``--secure`` or ``--secrets DIR``: the run is secure (:mod:`common.security.local`).
 
+``--placement FILE``: the processes on the hosts of a placement (the paper's Fig. 2:
+``placements/fig2.toml``), each host a network namespace of this machine with its own
+router, secure across hosts (:mod:`services.launcher.placed`); the namespaces are deleted
+at the end, whatever ends the run.
+
 Why one file of over 400 lines: it is the one sequence of a run (start, watch, stop) and
 its command line; what it uses lives beside it (children, restarts, supervision, security).
 
@@ -55,9 +60,12 @@ from common.bus import Bus, BusConfig
 from common.geometry import wrap_angle
 from common.logs import LOG_FILE_ENV
 from common.net import port_open
+from common.placement import PlacementError, load_placement
 from common.security import local
+from common.security.layout import Secrets
+from services.launcher import netns, placed
 from services.launcher.children import Child, ChildDied, Console
-from services.launcher.restarts import policies
+from services.launcher.restarts import is_router, policies
 from services.launcher.supervision import restart_due, stop_all
 from services.recorder.analysis import analyse
 
@@ -79,14 +87,30 @@ def run_log_path(out: Path) -> Path:
 class Deployment:
     """Starts, watches and stops the processes of one run."""
 
-    def __init__(self, args: argparse.Namespace, scenario_path: Path) -> None:
+    def __init__(
+        self,
+        args: argparse.Namespace,
+        scenario_path: Path,
+        console: Console | None = None,
+        network: netns.Network | None = None,
+    ) -> None:
         self.args = args
         self.scenario = cfg.load_scenario(scenario_path)
-        self.log_path = run_log_path(args.out)
-        self.console = Console(self.log_path)
-        self.secrets = local.for_run(args)
-        scheme = "tls" if self.secrets else "tcp"
-        self.endpoint = args.endpoint or f"{scheme}/127.0.0.1:{args.port}"
+        self.console = console or Console(run_log_path(args.out))
+        assert self.console.log_path is not None
+        self.log_path = self.console.log_path
+        self.placement = load_placement(args.placement) if network is not None else None
+        if self.placement is not None and network is not None:
+            self.secrets: Secrets | None = (
+                Secrets(args.secrets)
+                if args.secrets
+                else placed.fresh_secrets(self.placement, network)
+            )
+            self.endpoint = placed.operator_endpoint(self.placement, network)
+        else:
+            self.secrets = local.for_run(args)
+            scheme = "tls" if self.secrets else "tcp"
+            self.endpoint = args.endpoint or f"{scheme}/127.0.0.1:{args.port}"
         self.root = args.root or os.environ.get("TANDEM_ROOT", "tandem")
         self.env = {
             **{k: v for k, v in os.environ.items() if k != "TANDEM_SECRETS"},
@@ -103,8 +127,7 @@ class Deployment:
         rerun += [f"--split-s={args.split_s}"] if args.split_s else []  # passed through
         rerun += [f"--split-mb={args.split_mb}"] if args.split_mb else []
         sim_mode = ["--realtime"] if args.realtime else []
-        self.children = [
-            Child("router", [*py, "common.router", "--listen", self.endpoint]),
+        services = [
             Child("recorder", [*py, "services.recorder", "--out", str(args.out), *scen, *rerun]),
             Child("planner", [*py, "services.planner", *scen]),
             Child("central_mpc", [*py, "services.central_mpc", *scen]),
@@ -121,6 +144,12 @@ class Deployment:
                 ],
             ),
         ]
+        if self.placement is not None and network is not None:
+            self.children = placed.place(services, self.placement, network)
+        else:
+            router = Child("router", [*py, "common.router", "--listen", self.endpoint])
+            self.children = [router, *services]
+        self.routers = [c for c in self.children if is_router(c.name)]
         policy = policies([c.name for c in self.children], args.restart, args.max_restarts)
         for child in self.children:
             child.policy = policy[child.name]
@@ -197,19 +226,21 @@ class Deployment:
                 " stop it or choose another --port"
             )
         say(f"run log: {self.log_path}")
-        self.start(self.children[0])
+        for router in self.routers:
+            self.start(router)
         self._wait_port(15.0)
-        assert self.children[0].popen is not None
-        say(
-            f"router is up (pid {self.children[0].popen.pid}) at {self.endpoint},"
-            f" key root {self.root!r}"
-        )
+        for router in self.routers:
+            assert router.popen is not None
+            say(f"{router.name} is up (pid {router.popen.pid})")
+        say(f"the launcher's router is at {self.endpoint}, key root {self.root!r}")
         if self.secrets is not None:
             say(local.announce(self.secrets, self.endpoint))
         secrets = self.secrets.root if self.secrets else None
         with Bus(BusConfig((self.endpoint,), root=self.root, secrets=secrets), "launcher") as bus:
             self._watch(bus)
-            for child in self.children[1:]:
+            for child in self.children:
+                if is_router(child.name):
+                    continue
                 self.start(child)
                 self._wait_alive(bus, child, timeout=self.args.start_timeout)
                 assert child.popen is not None
@@ -320,6 +351,12 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
     parser.add_argument("--port", type=int, default=7447, help="router port on 127.0.0.1")
     parser.add_argument("--endpoint", help="router endpoint (overrides --port)")
     parser.add_argument("--root", help="key root (default tandem)")
+    parser.add_argument(
+        "--placement",
+        type=Path,
+        help="run each host of this placement (e.g. placements/fig2.toml) in its own network"
+        " namespace (root), secure across hosts",
+    )
     parser.add_argument("--start-timeout", type=float, default=60.0)
     parser.add_argument(
         "--progress-every", type=float, default=2.0, help="wall s between progress lines"
@@ -344,12 +381,36 @@ class PortInUse(RuntimeError):
 
 
 def run(args: argparse.Namespace) -> int:
-    deployment = Deployment(args, args.scenario)
-    say = deployment.console.own
     # Ctrl-C set explicitly: a script's background job (`tandem up &`) starts with SIGINT
     # ignored, and Python keeps an ignored SIGINT ignored.
     signal.signal(signal.SIGINT, signal.default_int_handler)
     signal.signal(signal.SIGTERM, lambda *_: _raise_interrupt())  # like Ctrl-C
+    console = Console(run_log_path(args.out))
+    if args.placement is None:
+        return _run(args, console, None)
+    try:
+        placement = load_placement(args.placement)
+        network = placed.open_network(placement, console.own)
+    except (PlacementError, netns.NetnsUnavailable, RuntimeError) as exc:
+        console.own(f"tandem up: {exc}")
+        return 1
+    try:
+        console.own(
+            "placement: "
+            + "; ".join(
+                f"{network.ns(h)} {','.join(network.own(h))}: {', '.join(host.services)}"
+                for h, host in placement.hosts.items()
+            )
+        )
+        return _run(args, console, network)
+    finally:
+        network.delete()
+        console.own(f"network namespaces deleted: {', '.join(map(network.ns, placement.hosts))}")
+
+
+def _run(args: argparse.Namespace, console: Console, network: netns.Network | None) -> int:
+    deployment = Deployment(args, args.scenario, console, network)
+    say = deployment.console.own
     status = 0
     try:
         status = deployment.up()

@@ -30,7 +30,6 @@ GREEN, RED = (0, 200, 0), (230, 0, 0)
 """The ZMP marker inside / outside the support polygon."""
 
 
-
 def sim_time_ns(times: Sequence[float]) -> np.ndarray:
     """Sim times [s] as ``timedelta64[ns]``, each rounded to the nearest nanosecond.
 
@@ -38,6 +37,7 @@ def sim_time_ns(times: Sequence[float]) -> np.ndarray:
     4.099999999 s), while ``set_time`` rounds; rounding here makes both paths agree.
     """
     return np.rint(np.asarray(times, dtype=float) * 1e9).astype(np.int64).astype("timedelta64[ns]")
+
 
 class PlanView(msgspec.Struct):
     """The part of an ``MpcPlan`` the scene draws: decoding the rest (the horizons' series,
