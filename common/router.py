@@ -128,6 +128,7 @@ def run(args: argparse.Namespace) -> int:
         "router up",
         listen=",".join(listen),
         connect=",".join(connect) or "-",
+        host=args.host,
         zid=str(session.zid()),
         security="tls+usrpwd+acl" if secrets else "none (loopback)",
     )

@@ -1,0 +1,106 @@
+"""The paper's Fig. 2 placement on this machine: each host a network namespace with its own
+router, the processes inside their hosts' namespaces, mutual TLS across hosts, lockstep
+(``tandem up --placement``). Real namespaces, routers and processes; root only."""
+
+from __future__ import annotations
+
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from common import config as cfg
+from common import messages as m
+from common.placement import FIG2
+from services.launcher import netns
+from services.recorder.analysis import analyse
+from tests.conftest import ROOT
+from tests.deployment import Launched, assert_transport_ok, read_messages
+from tests.test_behaviour_fixtures import ATOL, RTOL, TRUTH, truth_row
+
+pytestmark = pytest.mark.skipif(
+    netns.usable() is not None, reason=f"ip netns not usable here: {netns.usable()}"
+)
+
+
+def _ours(pid: int) -> list[str]:
+    """The network namespaces (and the operator's veth) of the launcher ``pid``."""
+    links = subprocess.run(["ip", "-o", "link"], capture_output=True, text=True).stdout
+    return [n for n in netns.namespaces() if n.startswith(f"tdm{pid}-")] + re.findall(
+        rf"tdm{pid}o", links
+    )
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(420)
+def test_fig2_in_namespaces_reaches_the_goal_with_the_single_host_truth(tmp_path: Path) -> None:
+    """The default scenario, placed as in Fig. 2: goal reached safely, nothing refused, and
+    every recorded tick's truth is the single-host run's (the fixture, to 1e-6): lockstep
+    is deterministic across hosts. Afterwards no namespace of the run is left."""
+    run = Launched(tmp_path, ["--placement", str(FIG2), "--exit-on-goal", "--timeout", "300"])
+    status = run.wait(360)
+    log = run.log()
+    assert status == 0, log[-4000:]
+    assert re.search(r"placement: tdm\d+-central 10\.77\.", log), log[:2000]
+    assert "secure: mutual TLS, passwords, access control" in log
+    assert "msg=refused" not in log, log[-4000:]
+    assert not _ours(run.proc.pid), _ours(run.proc.pid)
+    mcap = run.mcap()
+    # Every process ran inside its host's namespace: each router says where it listens.
+    run_log = next(mcap.parent.glob("run-*.log")).read_text()
+    for host in ("central", "robot1", "robot2", "world"):
+        assert re.search(rf"router up\" listen=tls/10\.77\..* host=router\.{host}", run_log), host
+    report = analyse(mcap)
+    assert_transport_ok(report, cfg.load_scenario())
+    got = np.array([truth_row(t) for t in read_messages(mcap, run.key("sim/truth"), m.Truth)])
+    want = np.load(TRUTH)["truth"]
+    n = min(len(got), len(want))
+    assert n > 7000, (len(got), len(want))  # the run ends 1 s after the goal, the fixture 3 s
+    off = np.flatnonzero(~np.isclose(got[:n], want[:n], rtol=RTOL, atol=ATOL).all(axis=1))
+    assert off.size == 0, f"truth differs from the single-host run's from tick {off[0]}"
+
+
+def test_a_failed_start_leaves_no_namespace_behind(tmp_path: Path) -> None:
+    """A run that cannot start (its scenario is missing) deletes the namespaces it made."""
+    missing = ["--scenario", str(tmp_path / "missing.toml"), "--out", str(tmp_path), "--quiet"]
+    done = subprocess.run(
+        [sys.executable, "-m", "services.launcher.up", "--placement", str(FIG2), *missing],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert done.returncode != 0
+    assert "network namespaces deleted: tdm" in done.stdout, done.stdout + done.stderr
+    pid = int(re.search(r"tdm(\d+)-central", done.stdout).group(1))
+    assert not _ours(pid)
+
+
+def test_a_crashed_runs_namespaces_are_removed_with_a_message(tmp_path: Path) -> None:
+    """Namespaces named for a launcher that is gone are deleted, and it says so."""
+    dead = subprocess.Popen([sys.executable, "-c", ""])
+    dead.wait()
+    name = f"tdm{dead.pid}-robot1"
+    subprocess.run(["ip", "netns", "add", name], check=True)
+    said: list[str] = []
+    try:
+        assert name in netns.clean_stale(said.append)
+    finally:
+        subprocess.run(["ip", "netns", "del", name], capture_output=True)
+    assert name not in netns.namespaces()
+    assert said and "crashed run" in said[0] and name in said[0]
+
+
+def test_a_live_runs_namespaces_are_kept() -> None:
+    """Only a dead launcher's namespaces are stale: this process's are not touched."""
+    name = f"tdm{os.getpid()}-robot1"
+    subprocess.run(["ip", "netns", "add", name], check=True)
+    try:
+        assert name not in netns.clean_stale(lambda _: None)
+        assert name in netns.namespaces()
+    finally:
+        subprocess.run(["ip", "netns", "del", name], capture_output=True)
