@@ -78,3 +78,60 @@ def test_an_unreadable_file_names_the_file(tmp_path: Path) -> None:
         load_placement(bad)
     with pytest.raises(PlacementError, match=r"missing\.toml"):
         load_placement(tmp_path / "missing.toml")
+
+
+def _real_hosts(tmp_path: Path) -> Path:
+    """Fig. 2 with an address per host, as on real machines."""
+    text = FIG2.read_text()
+    for i, host in enumerate(("central", "robot1", "robot2", "world"), start=10):
+        text = text.replace(f"[hosts.{host}]\n", f'[hosts.{host}]\naddress = "192.0.2.{i}"\n')
+    path = tmp_path / "real.toml"
+    path.write_text(text)
+    return path
+
+
+def test_certs_for_real_hosts_answer_to_each_routers_address(tmp_path: Path) -> None:
+    """``tandem certs DIR --placement FILE``: each router's certificate names its host's
+    address (an IP SAN), each router has a password, the operator's CLI reaches central."""
+    from cryptography import x509
+
+    from common.security.command import main
+    from common.security.layout import Secrets
+
+    assert main([str(tmp_path / "s"), "--placement", str(_real_hosts(tmp_path))]) == 0
+    secrets = Secrets(tmp_path / "s")
+    cert = x509.load_pem_x509_certificate(secrets.host_cert("router.robot1").read_bytes())
+    san = cert.extensions.get_extension_for_class(x509.SubjectAlternativeName).value
+    assert "192.0.2.11" in {str(ip) for ip in san.get_values_for_type(x509.IPAddress)}
+    for host in ("central", "robot1", "robot2", "world"):
+        assert secrets.password(f"router.{host}")
+        assert secrets.host_cert(host).exists()
+    assert "tls/192.0.2.10:7447" in (secrets.root / "operator.json5").read_text()
+
+
+def test_certs_for_real_hosts_want_every_hosts_address(tmp_path: Path) -> None:
+    from common.security.command import main
+
+    with pytest.raises(SystemExit, match=r"hosts\.central\.address"):
+        main([str(tmp_path / "s"), "--placement", str(FIG2)])
+
+
+def test_up_on_one_real_host_runs_its_router_and_its_services_only(tmp_path: Path) -> None:
+    """``tandem up --placement FILE --on robot1 --secrets DIR``: robot 1's router, on its
+    address and 127.0.0.1, linked to central's; its agent on that router; no namespace,
+    and no goal (the operator's host sends it)."""
+    from common.security.command import main as certs
+    from services.launcher.up import Deployment, build_parser
+
+    real = _real_hosts(tmp_path)
+    certs([str(tmp_path / "s"), "--placement", str(real)])
+    argv = ["--placement", str(real), "--on", "robot1", "--secrets", str(tmp_path / "s")]
+    args = build_parser().parse_args([*argv, "--out", str(tmp_path / "runs")])
+    d = Deployment(args, args.scenario)
+    assert [c.name for c in d.children] == ["router.robot1", "robot_agent.1"]
+    router, agent = d.children
+    assert router.argv[1:3] == ["-m", "common.router"]
+    assert " --listen tls/192.0.2.11:7447 --listen tls/127.0.0.1:7447" in " ".join(router.argv)
+    assert "--connect tls/192.0.2.10:7447" in " ".join(router.argv)
+    assert agent.env == {"TANDEM_HOST": "robot1", "TANDEM_ZENOH_CONNECT": "tls/127.0.0.1:7447"}
+    assert d.endpoint == "tls/127.0.0.1:7447" and d.goal is None

@@ -3,6 +3,9 @@
 ``DIR/operator.json5`` (``zenoh --config DIR/operator.json5 put -k …``).
 
 For docker compose: ``tandem certs secrets --host router=router,localhost,127.0.0.1``.
+For real hosts of a placement: ``tandem certs secrets --placement FILE`` (every host's and
+router's certificate at the file's addresses, every router's password:
+:mod:`common.security.placed`); copy the folder to each host.
 """
 
 from __future__ import annotations
@@ -10,7 +13,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from common.placement import load_placement
 from common.security.certs import generate
+from common.security.placed import OPERATOR_HOST, generate_for, real_addresses
 from common.security.zenoh_config import write_cli_config
 
 
@@ -32,18 +37,35 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
         "default localhost=localhost,127.0.0.1,::1",
     )
     parser.add_argument(
+        "--placement",
+        type=Path,
+        help="the certificates and passwords of this placement's real hosts (their addresses)",
+    )
+    parser.add_argument(
         "--endpoint",
-        default="tls/127.0.0.1:7447",
-        help="the router's endpoint in the operator's CLI config (default tls/127.0.0.1:7447)",
+        help="the router's endpoint in the operator's CLI config (default tls/127.0.0.1:7447;"
+        " with --placement, the operator host's router)",
     )
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    hosts = dict(args.host) if args.host else None
-    out = generate(args.folder, hosts)
-    cli = write_cli_config(out, args.endpoint, next(iter(hosts)) if hosts else "localhost")
+    if args.placement:
+        placement = load_placement(args.placement)
+        try:
+            addresses = real_addresses(placement, str(args.placement))
+        except ValueError as exc:
+            raise SystemExit(f"tandem certs: {exc}") from None
+        out = generate_for(args.folder, placement, addresses)
+        operator = addresses(placement.operator)[0]
+        endpoint = args.endpoint or f"tls/{operator}:{placement.port}"
+        cli = write_cli_config(out, endpoint, OPERATOR_HOST)
+    else:
+        hosts = dict(args.host) if args.host else None
+        out = generate(args.folder, hosts)
+        endpoint = args.endpoint or "tls/127.0.0.1:7447"
+        cli = write_cli_config(out, endpoint, next(iter(hosts)) if hosts else "localhost")
     names = sorted(p.stem for p in (out.root / "hosts").glob("*.pem"))
     users = sorted(p.name.removesuffix(".password") for p in (out.root / "users").iterdir())
     print(f"CA {out.ca}; hosts: {', '.join(names)}; users: {', '.join(users)}")

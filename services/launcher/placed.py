@@ -17,18 +17,58 @@ from __future__ import annotations
 import sys
 import tempfile
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Protocol
 
-from common.keys import Keys, grants
 from common.placement import Placement
 from common.security.acl import router_user
-from common.security.certs import LOCALHOST, generate
 from common.security.layout import Secrets
+from common.security.placed import generate_for
 from services.launcher import netns
 from services.launcher.children import Child
 
-OPERATOR_HOST = "localhost"
-"""The certificate the launcher's session and the operator's CLI present."""
+
+class Addressing(Protocol):
+    """Where a placement's hosts are: namespaces here (:class:`netns.Network`) or real
+    machines (:class:`RealHosts`)."""
+
+    def exec(self, host: str) -> list[str]:
+        """The command prefix that runs a process on ``host`` (from the launcher's)."""
+        ...
+
+    def own(self, host: str) -> list[str]:
+        """Every address of ``host``'s router."""
+        ...
+
+    def address(self, host: str, peer: str) -> str:
+        """The address ``peer`` reaches ``host``'s router at."""
+        ...
+
+
+@dataclass(frozen=True)
+class RealHosts:
+    """The hosts of a placement as real machines: each at its ``address``, and the launcher
+    on the host it runs (``tandem up --placement FILE --on HOST``)."""
+
+    placement: Placement
+
+    def exec(self, host: str) -> list[str]:
+        return []
+
+    def own(self, host: str) -> list[str]:
+        address = self.placement.hosts[host].address
+        if not address:
+            raise ValueError(f"hosts.{host}.address: real hosts need an address")
+        return [address]
+
+    def address(self, host: str, peer: str) -> str:
+        return self.own(host)[0]
+
+
+def on_host(children: list[Child], host: str) -> list[Child]:
+    """The processes of ``host`` only: its router and its services."""
+    return [c for c in children if c.name == router_user(host) or c.env.get("TANDEM_HOST") == host]
 
 
 def open_network(placement: Placement, say: Callable[[str], None]) -> netns.Network:
@@ -41,24 +81,20 @@ def open_network(placement: Placement, say: Callable[[str], None]) -> netns.Netw
 
 
 def fresh_secrets(placement: Placement, network: netns.Network) -> Secrets:
-    """A CA, each host's certificate for its addresses (and 127.0.0.1, where its own
-    services reach its router), the operator's, and a password per service, launcher,
-    operator and router, in a new temporary folder."""
-    hosts = {host: LOCALHOST for host in placement.hosts}
-    hosts |= {router_user(h): (*network.own(h), *LOCALHOST) for h in placement.hosts}
-    hosts[OPERATOR_HOST] = (network.address(netns.OPERATOR, placement.operator), *LOCALHOST)
-    users = [*grants(Keys()), *(router_user(h) for h in placement.hosts)]
+    """The placement's secrets (:mod:`common.security.placed`) for the namespaces'
+    addresses, in a new temporary folder."""
     folder = Path(tempfile.mkdtemp(prefix="tandem-secrets-"))
-    return generate(folder, hosts, users)
+    operator = [network.address(netns.OPERATOR, placement.operator)]
+    return generate_for(folder, placement, network.own, operator)
 
 
-def operator_endpoint(placement: Placement, network: netns.Network) -> str:
+def operator_endpoint(placement: Placement, network: Addressing) -> str:
     """The operator host's router as the root namespace reaches it."""
     address = network.address(placement.operator, netns.OPERATOR)
     return f"tls/{address}:{placement.port}"
 
 
-def router_child(placement: Placement, network: netns.Network, host: str) -> Child:
+def router_child(placement: Placement, network: Addressing, host: str) -> Child:
     """``host``'s router: listening on each of its addresses and 127.0.0.1, linked to its
     uplinks' routers."""
     port = placement.port

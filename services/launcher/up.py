@@ -92,16 +92,25 @@ class Deployment:
         args: argparse.Namespace,
         scenario_path: Path,
         console: Console | None = None,
-        network: netns.Network | None = None,
+        network: placed.Addressing | None = None,
     ) -> None:
         self.args = args
         self.scenario = cfg.load_scenario(scenario_path)
         self.console = console or Console(run_log_path(args.out))
         assert self.console.log_path is not None
         self.log_path = self.console.log_path
-        self.placement = load_placement(args.placement) if network is not None else None
-        if self.placement is not None and network is not None:
-            self.secrets: Secrets | None = (
+        self.placement = load_placement(args.placement) if args.placement else None
+        if self.placement is not None and args.on:
+            if args.on not in self.placement.hosts:
+                raise SystemExit(f"tandem up: --on: no host {args.on!r} in {args.placement}")
+            if not args.secrets:
+                raise SystemExit("tandem up: --on wants --secrets (`tandem certs --placement`)")
+            network = network or placed.RealHosts(self.placement)
+            self.secrets: Secrets | None = Secrets(args.secrets)
+            self.endpoint = f"tls/127.0.0.1:{self.placement.port}"  # this host's router
+        elif self.placement is not None:
+            assert isinstance(network, netns.Network), "--placement here: its namespaces"
+            self.secrets = (
                 Secrets(args.secrets)
                 if args.secrets
                 else placed.fresh_secrets(self.placement, network)
@@ -121,6 +130,9 @@ class Deployment:
             **local.env(self.secrets),
         }
         self.goal = self._goal()
+        sends_goal = self.goal is not None  # by this launcher, or the operator host's
+        if self.placement is not None and args.on and args.on != self.placement.operator:
+            self.goal = None
         py = [sys.executable, "-m"]
         scen = ["--scenario", str(scenario_path)]
         rerun = ["--rerun", *args.rerun, *["--ros2"] * args.ros2]
@@ -140,12 +152,14 @@ class Deployment:
                     "services.simulator",
                     *scen,
                     *sim_mode,
-                    *(["--wait-for-plan"] if self.goal and not args.realtime else []),
+                    *(["--wait-for-plan"] if sends_goal and not args.realtime else []),
                 ],
             ),
         ]
         if self.placement is not None and network is not None:
             self.children = placed.place(services, self.placement, network)
+            if args.on:
+                self.children = placed.on_host(self.children, args.on)
         else:
             router = Child("router", [*py, "common.router", "--listen", self.endpoint])
             self.children = [router, *services]
@@ -357,6 +371,12 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
         help="run each host of this placement (e.g. placements/fig2.toml) in its own network"
         " namespace (root), secure across hosts",
     )
+    parser.add_argument(
+        "--on",
+        metavar="HOST",
+        help="with --placement and --secrets: run only HOST's router and services, on this"
+        " machine (real hosts, at the placement's addresses; no namespaces)",
+    )
     parser.add_argument("--start-timeout", type=float, default=60.0)
     parser.add_argument(
         "--progress-every", type=float, default=2.0, help="wall s between progress lines"
@@ -386,7 +406,7 @@ def run(args: argparse.Namespace) -> int:
     signal.signal(signal.SIGINT, signal.default_int_handler)
     signal.signal(signal.SIGTERM, lambda *_: _raise_interrupt())  # like Ctrl-C
     console = Console(run_log_path(args.out))
-    if args.placement is None:
+    if args.placement is None or args.on:
         return _run(args, console, None)
     try:
         placement = load_placement(args.placement)
