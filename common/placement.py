@@ -12,10 +12,20 @@ the services on each, and which hosts' routers each host's router connects to.
     uplinks = ["central"]             # its router connects to central's router
     address = "192.168.1.11"          # optional: its address on real hosts
 
+    [[link]]                          # optional: a link's conditions (namespaces only)
+    between = ["robot2", "central"]
+    rate_kbit = 2000                  # kbit/s each way (tc tbf)
+    loss = 0.01                       # fraction of packets dropped each way (iptables)
+
 Every host runs a router; the host's services connect to their own router on the host
 (``tls/127.0.0.1:<port>``), and a router reaches the router of each of its ``uplinks``. Each
 uplink is one link between two hosts (in ``tandem up --placement``, a veth pair between two
 network namespaces). :func:`load_placement` checks the file and names the field at fault.
+
+A ``[[link]]`` shapes one link in ``tandem up --placement`` (:mod:`services.launcher.netns`):
+a rate limit (a token bucket, ``tc tbf``) and random loss (``iptables -m statistic``). No
+delay or jitter: this kernel has no ``netem``, and a delay would need a userspace relay on
+the link.
 """
 
 from __future__ import annotations
@@ -45,12 +55,27 @@ class Host(msgspec.Struct, forbid_unknown_fields=True, kw_only=True, frozen=True
     """Its address on real hosts (what the other hosts' routers connect to), or None."""
 
 
+class Link(msgspec.Struct, forbid_unknown_fields=True, kw_only=True, frozen=True):
+    """The conditions of the link between two hosts, each way."""
+
+    between: tuple[str, str]
+    rate_kbit: float | None = None
+    """Rate limit, kbit/s (None: the veth's own)."""
+    loss: float = 0.0
+    """Fraction of packets dropped, 0 ≤ loss < 1."""
+
+
 class Placement(msgspec.Struct, forbid_unknown_fields=True, kw_only=True, frozen=True):
-    """Hosts by name, every router's port, and the operator's host."""
+    """Hosts by name, every router's port, the operator's host, and links' conditions."""
 
     hosts: dict[str, Host]
     port: int = 7447
     operator: str = "central"
+    link: tuple[Link, ...] = ()
+
+    def conditions(self, a: str, b: str) -> Link | None:
+        """The conditions of the link between hosts a and b (either order), if any."""
+        return next((c for c in self.link if set(c.between) == {a, b}), None)
 
     def host_of(self, service: str) -> str:
         """The host ``service`` runs on."""
@@ -93,6 +118,16 @@ def check(placement: Placement, source: str = "<placement>") -> Placement:
     if not 1 <= placement.port <= 65535:
         raise PlacementError(f"{source}: port: {placement.port} is not a TCP port")
     _check_connected(placement, source)
+    pairs = [set(pair) for pair in placement.links()]
+    for i, cond in enumerate(placement.link):
+        if set(cond.between) not in pairs:
+            raise PlacementError(
+                f"{source}: link[{i}].between: {' and '.join(cond.between)} share no link"
+            )
+        if cond.rate_kbit is not None and cond.rate_kbit <= 0:
+            raise PlacementError(f"{source}: link[{i}].rate_kbit: must be > 0 kbit/s")
+        if not 0.0 <= cond.loss < 1.0:
+            raise PlacementError(f"{source}: link[{i}].loss: a fraction, 0 <= loss < 1")
     return placement
 
 

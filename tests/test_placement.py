@@ -3,6 +3,7 @@ file refused with the field at fault named."""
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import pytest
@@ -62,12 +63,18 @@ def test_a_dict_like_fig2_is_the_shipped_file() -> None:
         (lambda d: d.update(port=0), "port"),
         (lambda d: d.update(operator="laptop"), "operator"),
         (lambda d: d["hosts"].update(Robot_3={"services": []}), "hosts.Robot_3"),
+        (lambda d: d.update(link=[{"between": ["robot1", "robot2"]}]), "link[0].between"),
+        (lambda d: d.update(link=[{"between": ["world", "robot1"], "loss": 1.0}]), "link[0].loss"),
+        (
+            lambda d: d.update(link=[{"between": ["central", "robot1"], "rate_kbit": 0}]),
+            "link[0].rate_kbit",
+        ),
     ],
 )
 def test_a_bad_placement_is_refused_naming_the_field(change, names: str) -> None:
     raw = _fig2()
     change(raw)
-    with pytest.raises(PlacementError, match=names.replace(".", r"\.")):
+    with pytest.raises(PlacementError, match=re.escape(names)):
         placement_from_dict(raw, "bad.toml")
 
 

@@ -8,6 +8,7 @@ import os
 import re
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -104,3 +105,73 @@ def test_a_live_runs_namespaces_are_kept() -> None:
         assert name in netns.namespaces()
     finally:
         subprocess.run(["ip", "netns", "del", name], capture_output=True)
+
+
+_RECEIVE = """
+import socket, sys, time
+udp = socket.socket(socket.AF_INET, socket.SOCK_DGRAM); udp.bind(("0.0.0.0", 9001))
+tcp = socket.socket(); tcp.bind(("0.0.0.0", 9002)); tcp.listen()
+print("ready", flush=True)
+udp.settimeout(2.0); got = 0
+try:
+    while True:
+        udp.recv(100); got += 1
+except TimeoutError:
+    pass
+c, _ = tcp.accept(); n = 0; start = time.monotonic()
+while (chunk := c.recv(65536)):
+    n += len(chunk)
+print(got, n, time.monotonic() - start, flush=True)
+"""
+
+_DATAGRAMS = """
+import socket, sys, time
+udp = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+for _ in range(400):
+    try:
+        udp.sendto(b"x" * 20, (sys.argv[1], 9001))
+    except PermissionError:  # dropped on the way out: iptables says so to the sender
+        pass
+    time.sleep(0.001)
+"""
+_STREAM = """
+import socket, sys
+tcp = socket.create_connection((sys.argv[1], 9002)); tcp.sendall(b"y" * 100_000); tcp.close()
+"""
+
+
+def test_a_links_rate_limit_and_loss_shape_its_traffic() -> None:
+    """``[[link]]``: robot2–central losing half its packets, about half of 400 datagrams
+    arrive; robot1–central at 800 kbit/s, 100 kB take over 0.8 s (32 kbit of burst aside)."""
+    from common.placement import load_placement, placement_from_dict
+
+    raw = msgspec_builtins(load_placement())
+    raw["link"] = [
+        {"between": ["central", "robot2"], "loss": 0.5},
+        {"between": ["robot1", "central"], "rate_kbit": 800},
+    ]
+    placement = placement_from_dict(raw)
+    net = netns.create(placement)
+    try:
+        receiver = subprocess.Popen(
+            [*net.exec("central"), sys.executable, "-c", _RECEIVE],
+            stdout=subprocess.PIPE,
+            text=True,
+        )
+        assert receiver.stdout is not None and receiver.stdout.readline().strip() == "ready"
+        lossy, slow = net.address("central", "robot2"), net.address("central", "robot1")
+        subprocess.run([*net.exec("robot2"), sys.executable, "-c", _DATAGRAMS, lossy], check=True)
+        time.sleep(2.5)  # the receiver's wait for more datagrams ends
+        subprocess.run([*net.exec("robot1"), sys.executable, "-c", _STREAM, slow], check=True)
+        got, n, seconds = receiver.stdout.readline().split()
+        receiver.wait(10)
+    finally:
+        net.delete()
+    assert 120 <= int(got) <= 280, got
+    assert int(n) == 100_000 and float(seconds) > 0.8, (n, seconds)
+
+
+def msgspec_builtins(placement: object) -> dict:
+    import msgspec
+
+    return msgspec.to_builtins(placement)

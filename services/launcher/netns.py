@@ -7,6 +7,10 @@ whose pid is gone. The launcher itself (the operator's machine) stays in the roo
 linked to the operator host by one more veth, ``tdm<pid>o``. Link i (0 is the operator's) is
 the /30 10.77.N.(4i) with .4i+1 on its first end and .4i+2 on its second; N is chosen free
 among the root namespace's addresses, under a lock for parallel runs.
+
+A link's conditions (:class:`common.placement.Link`) shape both ends' egress: a token
+bucket (``tc tbf``) for the rate, an ``iptables -m statistic`` drop for the loss.
+:meth:`Network.cut` takes a link down (both ends), :meth:`Network.mend` brings it back.
 """
 
 from __future__ import annotations
@@ -20,7 +24,7 @@ import subprocess
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-from common.placement import Placement
+from common.placement import Link, Placement
 
 PREFIX = "tdm"
 OPERATOR = "operator"
@@ -127,6 +131,20 @@ class Network:
             a if h == host else b for (h, p), (a, b) in self.addresses.items() if host in (h, p)
         ]
 
+    def ends(self, a: str, b: str) -> list[tuple[str, str]]:
+        """The link's two ends inside namespaces: (namespace, interface)."""
+        return [(self.ns(h), f"to-{p}") for h, p in ((a, b), (b, a)) if h != OPERATOR]
+
+    def cut(self, a: str, b: str) -> None:
+        """The link between hosts a and b down, both ends (a cable pulled)."""
+        for ns, dev in self.ends(a, b):
+            _ip("-n", ns, "link", "set", dev, "down")
+
+    def mend(self, a: str, b: str) -> None:
+        """The link between hosts a and b up again, with its address."""
+        for ns, dev in self.ends(a, b):
+            _ip("-n", ns, "link", "set", dev, "up")
+
     def delete(self) -> None:
         """Delete every namespace of the run (their veths go with them)."""
         for host in self.hosts:
@@ -144,7 +162,7 @@ def _veth(net: Network, index: int, a: str, b: str) -> None:
         name = f"to-{there}" if inside else net.operator_veth
         ends.append((here, name, ["netns", net.ns(here)] if inside else []))
     (ha, na, where_a), (hb, nb, where_b) = ends
-    _ip("link", "add", na, *where_a, "type", "veth", "peer", "name", nb, *where_b)
+    _ip("link", "add", "name", na, *where_a, "type", "veth", "peer", "name", nb, *where_b)
     base = 4 * index
     addr = (f"10.77.{net.block}.{base + 1}", f"10.77.{net.block}.{base + 2}")
     net.addresses[(a, b)] = addr
@@ -152,6 +170,25 @@ def _veth(net: Network, index: int, a: str, b: str) -> None:
         where = ["-n", net.ns(host)] if host != OPERATOR else []
         _ip(*where, "addr", "add", f"{address}/30", "dev", name)
         _ip(*where, "link", "set", name, "up")
+
+
+def _run(*argv: str) -> None:
+    done = subprocess.run(argv, capture_output=True, text=True)
+    if done.returncode != 0:
+        raise RuntimeError(f"{' '.join(argv)}: {done.stderr.strip()}")
+
+
+def shape(net: Network, a: str, b: str, cond: Link) -> None:
+    """The conditions on both ends' egress of the link between a and b."""
+    for ns, dev in net.ends(a, b):
+        if cond.rate_kbit is not None:
+            rate = f"{cond.rate_kbit:g}kbit"
+            _run("tc", "-n", ns, "qdisc", "add", "dev", dev, "root", "tbf", "rate", rate,
+                 "burst", "32kbit", "latency", "400ms")  # fmt: skip
+        if cond.loss > 0.0:
+            _run("ip", "netns", "exec", ns, "iptables", "-A", "OUTPUT", "-o", dev, "-m",
+                 "statistic", "--mode", "random", "--probability", f"{cond.loss:g}", "-j",
+                 "DROP")  # fmt: skip
 
 
 def create(placement: Placement, pid: int | None = None) -> Network:
@@ -170,6 +207,9 @@ def create(placement: Placement, pid: int | None = None) -> Network:
             _veth(net, 0, OPERATOR, placement.operator)
         for index, (a, b) in enumerate(placement.links(), start=1):
             _veth(net, index, a, b)
+            cond = placement.conditions(a, b)
+            if cond is not None:
+                shape(net, a, b, cond)
     except BaseException:
         net.delete()
         raise
