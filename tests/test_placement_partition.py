@@ -10,6 +10,7 @@ world → robot 1 → central (docs/architecture.md, "Placement").
 from __future__ import annotations
 
 import re
+import subprocess
 import time
 
 import pytest
@@ -18,6 +19,7 @@ from common import messages as m
 from common.placement import FIG2, load_placement
 from services.launcher import netns
 from services.recorder.analysis import RunReport, analyse
+from tests.conftest import ZENOH_CLI
 from tests.deployment import Launched, read_messages
 
 pytestmark = [
@@ -43,12 +45,28 @@ def _wait(run: Launched, until: float, timeout: float) -> None:
         time.sleep(0.2)
 
 
+def _operator_asks(run: Launched, key: str) -> str:
+    """The real zenoh CLI, as the operator on the launcher's machine (the root namespace),
+    with the config the launcher printed: a get on ``key`` under the run's root."""
+    config = re.search(r"CLI: zenoh --config (\S+)", run.log())
+    assert config, run.log()[-3000:]
+    done = subprocess.run(
+        [ZENOH_CLI, "--config", config.group(1), "get", "-s", run.key(key), "--decoder", "json"],
+        capture_output=True,
+        text=True,
+        timeout=30,
+    )
+    assert done.returncode == 0, done.stderr
+    return done.stdout
+
+
 @pytest.fixture(scope="module")
 def partitioned(tmp_path_factory: pytest.TempPathFactory) -> tuple[Launched, RunReport]:
     tmp = tmp_path_factory.mktemp("partition")
     run = Launched(tmp, ["--placement", str(FIG2), "--progress-every", "0.5"])
     try:
         _wait(run, CUT_AT_S, timeout=120)
+        status = _operator_asks(run, "simulator/status")
         net = netns.Network(run.proc.pid, 0, tuple(load_placement(FIG2).hosts))
         net.cut("robot2", "central")
         net.cut("world", "robot2")
@@ -61,6 +79,8 @@ def partitioned(tmp_path_factory: pytest.TempPathFactory) -> tuple[Launched, Run
     finally:
         run.close()  # Ctrl-C: the launcher stops everything, the recorder its file
     assert run.proc.returncode == 0, run.log()[-4000:]
+    assert '"state"' in status, status  # the operator's CLI, from the root namespace
+    assert not [n for n in netns.namespaces() if n.startswith(f"tdm{run.proc.pid}-")]
     return run, analyse(run.mcap(), keep=True)
 
 
