@@ -142,3 +142,17 @@ def test_up_on_one_real_host_runs_its_router_and_its_services_only(tmp_path: Pat
     assert "--connect tls/192.0.2.10:7447" in " ".join(router.argv)
     assert agent.env == {"TANDEM_HOST": "robot1", "TANDEM_ZENOH_CONNECT": "tls/127.0.0.1:7447"}
     assert d.endpoint == "tls/127.0.0.1:7447" and d.goal is None
+
+
+def test_up_on_a_real_host_refuses_secrets_made_for_other_addresses(tmp_path: Path) -> None:
+    """A folder whose routers' certificates miss the placement's addresses is refused at
+    once, naming the router and the address, not later in a TLS handshake."""
+    from common.security.certs import generate
+    from services.launcher.up import Deployment, build_parser
+
+    generate(tmp_path / "s")  # localhost only: no router certificates
+    real = _real_hosts(tmp_path)
+    argv = ["--placement", str(real), "--on", "robot1", "--secrets", str(tmp_path / "s")]
+    args = build_parser().parse_args([*argv, "--out", str(tmp_path / "runs")])
+    with pytest.raises(SystemExit, match=r"router\.central's certificate .* 192\.0\.2\.10"):
+        Deployment(args, args.scenario)

@@ -49,6 +49,34 @@ def generate_for(
     return generate(folder, names, users(placement))
 
 
+def unanswered(secrets: Secrets, name: str, addresses: list[str]) -> list[str]:
+    """The ``addresses`` the certificate ``name`` of ``secrets`` does not answer to (all of
+    them if it has no such certificate)."""
+    from cryptography import x509
+
+    try:
+        cert = x509.load_pem_x509_certificate(secrets.host_cert(name).read_bytes())
+    except FileNotFoundError:
+        return list(addresses)
+    san = cert.extensions.get_extension_for_class(x509.SubjectAlternativeName).value
+    names = {str(ip) for ip in san.get_values_for_type(x509.IPAddress)}
+    names |= set(san.get_values_for_type(x509.DNSName))
+    return [a for a in addresses if a not in names]
+
+
+def check_secrets(
+    secrets: Secrets, placement: Placement, addresses: Callable[[str], list[str]]
+) -> None:
+    """ValueError naming the first router whose certificate misses one of its addresses."""
+    for host in placement.hosts:
+        missing = unanswered(secrets, router_user(host), addresses(host))
+        if missing:
+            raise ValueError(
+                f"{secrets.root}: {router_user(host)}'s certificate does not answer to"
+                f" {', '.join(missing)}"
+            )
+
+
 def real_addresses(placement: Placement, source: str = "placement") -> Callable[[str], list[str]]:
     """Each host's ``address`` from the file; ValueError naming a host without one."""
     missing = [h for h, host in placement.hosts.items() if not host.address]

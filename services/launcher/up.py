@@ -60,9 +60,10 @@ from common.bus import Bus, BusConfig
 from common.geometry import wrap_angle
 from common.logs import LOG_FILE_ENV
 from common.net import port_open
-from common.placement import PlacementError, load_placement
+from common.placement import Placement, PlacementError, load_placement
 from common.security import local
 from common.security.layout import Secrets
+from common.security.placed import check_secrets
 from services.launcher import netns, placed
 from services.launcher.children import Child, ChildDied, Console
 from services.launcher.restarts import is_router, policies
@@ -107,14 +108,17 @@ class Deployment:
                 raise SystemExit("tandem up: --on wants --secrets (`tandem certs --placement`)")
             network = network or placed.RealHosts(self.placement)
             self.secrets: Secrets | None = Secrets(args.secrets)
+            _check_secrets(self.secrets, self.placement, network, "make it with `tandem certs"
+                           " DIR --placement FILE`")  # fmt: skip
             self.endpoint = f"tls/127.0.0.1:{self.placement.port}"  # this host's router
         elif self.placement is not None:
             assert isinstance(network, netns.Network), "--placement here: its namespaces"
-            self.secrets = (
-                Secrets(args.secrets)
-                if args.secrets
-                else placed.fresh_secrets(self.placement, network)
-            )
+            if args.secrets:
+                self.secrets = Secrets(args.secrets)
+                _check_secrets(self.secrets, self.placement, network, "the namespaces' addresses"
+                               " change per run: leave --secrets out for a fresh set")  # fmt: skip
+            else:
+                self.secrets = placed.fresh_secrets(self.placement, network)
             self.endpoint = placed.operator_endpoint(self.placement, network)
         else:
             self.secrets = local.for_run(args)
@@ -394,6 +398,17 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
     )
     local.add_arguments(parser)
     return parser
+
+
+def _check_secrets(
+    secrets: Secrets, placement: Placement, network: placed.Addressing, hint: str
+) -> None:
+    """Refuse a secrets folder whose routers' certificates miss their hosts' addresses (the
+    TLS handshakes would fail later, with less said)."""
+    try:
+        check_secrets(secrets, placement, network.own)
+    except ValueError as exc:
+        raise SystemExit(f"tandem up: --secrets {exc}; {hint}") from None
 
 
 class PortInUse(RuntimeError):
