@@ -1,0 +1,158 @@
+"""The placement file (:mod:`common.placement`): the paper's Fig. 2 as shipped, and a bad
+file refused with the field at fault named."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pytest
+
+from common.keys import SERVICES
+from common.placement import FIG2, PlacementError, load_placement, placement_from_dict
+
+
+def _fig2() -> dict:
+    return {
+        "hosts": {
+            "central": {"services": ["central_mpc", "planner", "recorder"]},
+            "robot1": {"services": ["robot_agent.1"], "uplinks": ["central"]},
+            "robot2": {"services": ["robot_agent.2"], "uplinks": ["central"]},
+            "world": {"services": ["simulator"], "uplinks": ["robot1", "robot2"]},
+        }
+    }
+
+
+def test_fig2_puts_the_central_modules_on_the_pc_and_each_agent_on_its_robot() -> None:
+    p = load_placement(FIG2)
+    assert {s: p.host_of(s) for s in SERVICES} == {
+        "planner": "central",
+        "central_mpc": "central",
+        "recorder": "central",
+        "robot_agent.1": "robot1",
+        "robot_agent.2": "robot2",
+        "simulator": "world",
+    }
+    assert p.links() == [
+        ("robot1", "central"),
+        ("robot2", "central"),
+        ("world", "robot1"),
+        ("world", "robot2"),
+    ]
+    assert p.operator == "central" and p.port == 7447
+
+
+def test_a_dict_like_fig2_is_the_shipped_file() -> None:
+    assert placement_from_dict(_fig2()) == load_placement(FIG2)
+
+
+@pytest.mark.parametrize(
+    ("change", "names"),
+    [
+        (lambda d: d["hosts"]["central"].update(services=["central_mpc", "planer"]), "planer"),
+        (lambda d: d["hosts"]["world"].update(services=[]), "simulator"),
+        (lambda d: d["hosts"]["robot1"].update(services=["robot_agent.1", "planner"]), "planner"),
+        (lambda d: d["hosts"]["world"].update(uplinks=["moon"]), "hosts.world.uplinks"),
+        (
+            lambda d: (d["hosts"]["robot2"].pop("uplinks"), d["hosts"]["world"].pop("uplinks")),
+            "hosts.robot2.uplinks: no link reaches the operator",
+        ),
+        (lambda d: d["hosts"]["robot2"].update(uplink=["central"]), "uplink"),
+        (lambda d: d["hosts"]["robot2"].update(uplinks="central"), "hosts.robot2.uplinks"),
+        (lambda d: d.update(port="7447"), "port"),
+        (lambda d: d.update(port=0), "port"),
+        (lambda d: d.update(operator="laptop"), "operator"),
+        (lambda d: d["hosts"].update(Robot_3={"services": []}), "hosts.Robot_3"),
+        (lambda d: d.update(link=[{"between": ["robot1", "robot2"]}]), "link[0].between"),
+        (lambda d: d.update(link=[{"between": ["world", "robot1"], "loss": 1.0}]), "link[0].loss"),
+        (
+            lambda d: d.update(link=[{"between": ["central", "robot1"], "rate_kbit": 0}]),
+            "link[0].rate_kbit",
+        ),
+    ],
+)
+def test_a_bad_placement_is_refused_naming_the_field(change, names: str) -> None:
+    raw = _fig2()
+    change(raw)
+    with pytest.raises(PlacementError, match=re.escape(names)):
+        placement_from_dict(raw, "bad.toml")
+
+
+def test_an_unreadable_file_names_the_file(tmp_path: Path) -> None:
+    bad = tmp_path / "p.toml"
+    bad.write_text("hosts = [")
+    with pytest.raises(PlacementError, match=r"p\.toml"):
+        load_placement(bad)
+    with pytest.raises(PlacementError, match=r"missing\.toml"):
+        load_placement(tmp_path / "missing.toml")
+
+
+def _real_hosts(tmp_path: Path) -> Path:
+    """Fig. 2 with an address per host, as on real machines."""
+    text = FIG2.read_text()
+    for i, host in enumerate(("central", "robot1", "robot2", "world"), start=10):
+        text = text.replace(f"[hosts.{host}]\n", f'[hosts.{host}]\naddress = "192.0.2.{i}"\n')
+    path = tmp_path / "real.toml"
+    path.write_text(text)
+    return path
+
+
+def test_certs_for_real_hosts_answer_to_each_routers_address(tmp_path: Path) -> None:
+    """``tandem certs DIR --placement FILE``: each router's certificate names its host's
+    address (an IP SAN), each router has a password, the operator's CLI reaches central."""
+    from cryptography import x509
+
+    from common.security.command import main
+    from common.security.layout import Secrets
+
+    assert main([str(tmp_path / "s"), "--placement", str(_real_hosts(tmp_path))]) == 0
+    secrets = Secrets(tmp_path / "s")
+    cert = x509.load_pem_x509_certificate(secrets.host_cert("router.robot1").read_bytes())
+    san = cert.extensions.get_extension_for_class(x509.SubjectAlternativeName).value
+    assert "192.0.2.11" in {str(ip) for ip in san.get_values_for_type(x509.IPAddress)}
+    for host in ("central", "robot1", "robot2", "world"):
+        assert secrets.password(f"router.{host}")
+        assert secrets.host_cert(host).exists()
+    assert "tls/192.0.2.10:7447" in (secrets.root / "operator.json5").read_text()
+
+
+def test_certs_for_real_hosts_want_every_hosts_address(tmp_path: Path) -> None:
+    from common.security.command import main
+
+    with pytest.raises(SystemExit, match=r"hosts\.central\.address"):
+        main([str(tmp_path / "s"), "--placement", str(FIG2)])
+
+
+def test_up_on_one_real_host_runs_its_router_and_its_services_only(tmp_path: Path) -> None:
+    """``tandem up --placement FILE --on robot1 --secrets DIR``: robot 1's router, on its
+    address and 127.0.0.1, linked to central's; its agent on that router; no namespace,
+    and no goal (the operator's host sends it)."""
+    from common.security.command import main as certs
+    from services.launcher.up import Deployment, build_parser
+
+    real = _real_hosts(tmp_path)
+    certs([str(tmp_path / "s"), "--placement", str(real)])
+    argv = ["--placement", str(real), "--on", "robot1", "--secrets", str(tmp_path / "s")]
+    args = build_parser().parse_args([*argv, "--out", str(tmp_path / "runs")])
+    d = Deployment(args, args.scenario)
+    assert [c.name for c in d.children] == ["router.robot1", "robot_agent.1"]
+    router, agent = d.children
+    assert router.argv[1:3] == ["-m", "common.router"]
+    assert " --listen tls/192.0.2.11:7447 --listen tls/127.0.0.1:7447" in " ".join(router.argv)
+    assert "--connect tls/192.0.2.10:7447" in " ".join(router.argv)
+    assert agent.env == {"TANDEM_HOST": "robot1", "TANDEM_ZENOH_CONNECT": "tls/127.0.0.1:7447"}
+    assert d.endpoint == "tls/127.0.0.1:7447" and d.goal is None
+
+
+def test_up_on_a_real_host_refuses_secrets_made_for_other_addresses(tmp_path: Path) -> None:
+    """A folder whose routers' certificates miss the placement's addresses is refused at
+    once, naming the router and the address, not later in a TLS handshake."""
+    from common.security.certs import generate
+    from services.launcher.up import Deployment, build_parser
+
+    generate(tmp_path / "s")  # localhost only: no router certificates
+    real = _real_hosts(tmp_path)
+    argv = ["--placement", str(real), "--on", "robot1", "--secrets", str(tmp_path / "s")]
+    args = build_parser().parse_args([*argv, "--out", str(tmp_path / "runs")])
+    with pytest.raises(SystemExit, match=r"router\.central's certificate .* 192\.0\.2\.10"):
+        Deployment(args, args.scenario)
