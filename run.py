@@ -38,7 +38,7 @@ def ensure_env() -> None:
     print("run.py: installing tandem and its dependencies into .venv", flush=True)
     pip = [str(BIN / "python"), "-m", "pip", "install", "--disable-pip-version-check", "-q"]
     subprocess.run([*pip, "--upgrade", "pip"], check=True)
-    subprocess.run([*pip, "-e", f"{HERE}[dev]"], check=True)
+    subprocess.run([*pip, "-e", f"{HERE}[dev,g1]"], check=True)
     STAMP.write_text(digest)
 
 
