@@ -325,6 +325,19 @@ class SimConfig(Section, kw_only=True):
     """Physics time run at reset before tick 0 so the arms take the table load, s."""
 
 
+class RobotConfig(Section, kw_only=True):
+    """Which robot the simulator runs, and what counts as its fall."""
+
+    model: Literal["cart_table", "g1"] = "cart_table"
+    """``cart_table``: the planar cart-table torsos of services/simulator/sim.py (the
+    paper's model); ``g1``: Unitree G1 humanoids on their legs
+    (services/simulator/humanoid_world.py, needs the ``g1`` extra)."""
+    fall_height: float = 0.5
+    """A humanoid whose pelvis is lower than this has fallen, m (standing: 0.77 m)."""
+    fall_tilt: float = 0.7
+    """A humanoid whose torso tilts more than this from upright has fallen, rad."""
+
+
 class Box(Section, kw_only=True, tag_field="kind", tag="box"):
     """A box obstacle; in a scenario file ``kind = "box"``."""
 
@@ -407,6 +420,7 @@ class Scenario(Section, kw_only=True):
     arm: ArmConfig = ArmConfig()
     estimator: EstimatorConfig = EstimatorConfig()
     sim: SimConfig = SimConfig()
+    robot: RobotConfig = RobotConfig()
 
 
 RUNTIME_PARAMS: dict[str, tuple[str, ...]] = {

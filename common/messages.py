@@ -232,6 +232,9 @@ class RobotTruth(Message, kw_only=True):
     """Convex hull of the feet in contact, m, world."""
     feet: Annotated[list[Vec3], Meta(max_length=2)]
     """Left, right foot centre x, y (m) and heading (rad), world."""
+    fallen: bool = False
+    """The robot has fallen (a humanoid's pelvis too low or its torso too tilted,
+    ``robot.fall_height`` / ``robot.fall_tilt``); the cart-table torsos never fall."""
 
 
 class Truth(Message, kw_only=True):

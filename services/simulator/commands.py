@@ -42,8 +42,11 @@ def check_commands(
     com_cmds: dict[int, ComCmd],
     arm_cmds: dict[int, ArmCmd],
     footsteps: dict[int, list[Footstep]],
+    joints: frozenset[str] = _ARM_SET,
 ) -> None:
     """Raise :class:`Rejected` (with the reason) unless every command can be applied.
+
+    ``joints``: the joints an ``arm_cmd`` may name (the cart-table's arm joints by default).
 
     Refused: a command for an unknown robot, a command whose ``robot`` field does not match
     its key, a CoM command without 2 values per vector, an unknown arm joint, a non-finite
@@ -62,7 +65,7 @@ def check_commands(
         if not all(math.isfinite(v) for v in values):
             raise Rejected(f"com_cmd of robot {robot} has a non-finite value")
     for robot, cmd in arm_cmds.items():
-        unknown = set(cmd.joint_targets) - _ARM_SET
+        unknown = set(cmd.joint_targets) - joints
         if unknown:
             raise Rejected(f"arm_cmd of robot {robot}: unknown joints {sorted(unknown)}")
         if not all(math.isfinite(v) for v in cmd.joint_targets.values()):

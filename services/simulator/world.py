@@ -6,8 +6,10 @@ reports each robot's sensors and the ground truth of the current tick. Positions
 angles in rad, time in s, world frame unless a message field says otherwise
 (common.messages). It knows nothing of the bus.
 
-:func:`make_world` is the one place that chooses the world for a scenario. Today there is
-one, the cart-table robots of :class:`services.simulator.sim.SimWorld`.
+:func:`make_world` is the one place that chooses the world for a scenario, by
+``[robot] model``: the cart-table robots of :class:`services.simulator.sim.SimWorld` (the
+default) or the G1 humanoids of :class:`services.simulator.humanoid_world.HumanoidWorld`
+(imported only then: it needs the ``g1`` extra).
 """
 
 from __future__ import annotations
@@ -93,5 +95,10 @@ class World(Protocol):
 
 
 def make_world(scenario: Scenario) -> World:
-    """The world ``scenario`` runs in: the cart-table :class:`SimWorld`."""
+    """The world ``scenario`` runs in: :class:`SimWorld` (cart-table, the default) or, for
+    ``[robot] model = "g1"``, the humanoid world."""
+    if scenario.robot.model == "g1":
+        from services.simulator.humanoid_world import HumanoidWorld
+
+        return HumanoidWorld(scenario)
     return SimWorld(scenario)
