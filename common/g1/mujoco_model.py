@@ -38,7 +38,7 @@ import mujoco
 
 from common.g1.source import PACKAGE_PREFIX, actuated_joints, mesh_dir, urdf_text
 
-BUILD = "1"
+BUILD = "2"
 """Bump when the model built here changes (invalidates the MJB cache)."""
 
 TIMESTEP = 0.002
@@ -75,7 +75,22 @@ GAINS: dict[float, tuple[float, float, float]] = {
     5.0: (15.0, 0.5, 0.005),
 }
 """Per URDF effort class (N·m): servo stiffness k_p (N·m/rad), damping k_d (N·m·s/rad) and
-joint armature (kg·m²)."""
+joint armature (kg·m²) of the waist and arm joints, and the base of the legs'."""
+
+LEG_SCALE = (2.0, 3.0, 2.0)
+"""Factors on :data:`GAINS` for the 12 leg joints (k_p, k_d, armature): the walking
+controller's joint tracking needs the stiffer, better damped legs (with the base gains the
+swing foot lands centimetres short and the walk falls within a few steps)."""
+
+
+def servo_gains(joint: str, effort: float) -> tuple[float, float, float]:
+    """k_p (N·m/rad), k_d (N·m·s/rad) and armature (kg·m²) of ``joint`` with URDF ``effort``."""
+    kp, kd, armature = GAINS[effort]
+    if "_hip_" in joint or "_knee_" in joint or "_ankle_" in joint:
+        skp, skd, sarm = LEG_SCALE
+        return kp * skp, kd * skd, armature * sarm
+    return kp, kd, armature
+
 
 FREE_JOINT = "floating_base"
 """The pelvis free joint."""
@@ -122,7 +137,7 @@ def robot_spec() -> mujoco.MjSpec:
             group=3,
         )
     for joint in actuated_joints():
-        kp, kd, armature = GAINS[joint.effort]
+        kp, kd, armature = servo_gains(joint.name, joint.effort)
         spec.joint(joint.name).armature = armature
         act = spec.add_actuator(
             name=joint.name,
