@@ -338,6 +338,37 @@ class RobotConfig(Section, kw_only=True):
     """A humanoid whose torso tilts more than this from upright has fallen, rad."""
 
 
+class G1WalkConfig(Section, kw_only=True):
+    """The G1's walking controller (services/robot_agent/g1): a straight walk forward."""
+
+    steps: int = 22
+    """Footsteps; the first is half a step, the last brings the feet together."""
+    step_length: float = 0.10
+    """Distance between successive footholds along the walking direction, m."""
+    start_s: float = 1.0
+    """Double support before the first step (the CoM moves over the first stance foot), s."""
+    single_support_s: float = 0.6
+    """Swing duration of each step, s."""
+    double_support_s: float = 0.2
+    """Double support between steps, s."""
+    end_s: float = 1.5
+    """Standing after the last step, s."""
+    swing_height: float = 0.04
+    """Peak foot lift, m."""
+    preview_horizon_s: float = 1.6
+    """ZMP preview horizon, s (Kajita 2003)."""
+    preview_R: float = 1e-6
+    """Jerk weight of the preview controller (ZMP error weight 1)."""
+    acc_limit: float = 30.0
+    """Clip on the joint accelerations fed to the inverse dynamics, rad/s² (m/s² for the base)."""
+    dcm_gain: float = 1.0
+    """DCM feedback gain k of p_d = p_ref + (1 + k/ω)(ξ − ξ_ref), 1/s (the ankle
+    stabilizer, services/robot_agent/g1/stabilizer.py)."""
+    ankle_gain: float = 1.0
+    """Fraction of the desired CoP shift p_d − p_ref the stance ankles' feed-forward torque
+    applies (0: the walk runs open loop, and falls within about 4 s: docs/g1.md)."""
+
+
 class Box(Section, kw_only=True, tag_field="kind", tag="box"):
     """A box obstacle; in a scenario file ``kind = "box"``."""
 
@@ -421,6 +452,7 @@ class Scenario(Section, kw_only=True):
     estimator: EstimatorConfig = EstimatorConfig()
     sim: SimConfig = SimConfig()
     robot: RobotConfig = RobotConfig()
+    g1_walk: G1WalkConfig = G1WalkConfig()
 
 
 RUNTIME_PARAMS: dict[str, tuple[str, ...]] = {

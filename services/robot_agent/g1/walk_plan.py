@@ -1,0 +1,125 @@
+"""A straight walk: footholds, swing trajectories and the ZMP reference, in the world frame.
+
+The feet are named by their ankle-roll frame: a foothold is that frame's x, y (m, world) on
+the floor; the sole's centre, where the ZMP reference sits in single support, is
+``SOLE_OFFSET`` ahead of it. The walk goes along +x of the start heading 0 (a straight
+walk; turning is not planned yet). Times in s from the start of the walk.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from common.arrays import Array
+from common.config import G1WalkConfig
+
+SIDES = ("left", "right")
+
+SOLE_OFFSET = np.array([0.035, 0.0])
+"""Sole centre ahead of the ankle-roll frame, m (common.g1.mujoco_model.FOOT_CENTRE)."""
+
+
+def _other(side: str) -> str:
+    return "right" if side == "left" else "left"
+
+
+@dataclass(frozen=True)
+class Swing:
+    """One step: foot ``side`` leaves ``start`` at ``t_lift`` and lands on ``end`` at
+    ``t_land`` (x, y, m, world; s)."""
+
+    side: str
+    t_lift: float
+    t_land: float
+    start: Array
+    end: Array
+
+
+@dataclass(frozen=True)
+class FeetReference:
+    """Where the feet are to be at one instant."""
+
+    xy: dict[str, Array]
+    """Ankle-roll frame x, y per side, m, world."""
+    lift: dict[str, float]
+    """Height above its floor pose per side, m."""
+    stance: frozenset[str]
+    """The feet on the floor."""
+
+
+class WalkPlan:
+    """Footholds and timings of a straight walk from the feet at ``feet`` (ankle x, y).
+
+    Args:
+        cfg: the walk's parameters.
+        feet: ankle-roll frame x, y per side at the start, m, world.
+    """
+
+    def __init__(self, cfg: G1WalkConfig, feet: dict[str, Array]) -> None:
+        self.cfg = cfg
+        self.start_feet = {s: np.array(feet[s], dtype=float) for s in SIDES}
+        pos = {s: self.start_feet[s].copy() for s in SIDES}
+        swings: list[Swing] = []
+        t = cfg.start_s
+        side = "right"
+        for i in range(cfg.steps):
+            ahead = 0.5 * cfg.step_length if i == 0 else cfg.step_length
+            if i == cfg.steps - 1:
+                ahead = 0.0  # the last step brings the feet together
+            end = pos[side].copy()
+            end[0] = pos[_other(side)][0] + ahead
+            swings.append(Swing(side, t, t + cfg.single_support_s, pos[side].copy(), end))
+            pos[side] = end
+            t += cfg.single_support_s + cfg.double_support_s
+            side = _other(side)
+        self.swings = swings
+        self.end_time = t + cfg.end_s
+        """When the walk is over (standing still), s."""
+
+    def feet_at(self, t: float) -> FeetReference:
+        """The feet reference at time ``t`` (s): a swing foot moves on a quintic in x, y and
+        a sin² arch of ``swing_height``."""
+        xy = {s: self.start_feet[s].copy() for s in SIDES}
+        lift = dict.fromkeys(SIDES, 0.0)
+        stance = set(SIDES)
+        for sw in self.swings:
+            if t >= sw.t_land:
+                xy[sw.side] = sw.end.copy()
+            elif t >= sw.t_lift:
+                u = (t - sw.t_lift) / (sw.t_land - sw.t_lift)
+                smooth = u * u * u * (10.0 - 15.0 * u + 6.0 * u * u)
+                xy[sw.side] = sw.start + (sw.end - sw.start) * smooth
+                lift[sw.side] = self.cfg.swing_height * math.sin(math.pi * u) ** 2
+                stance.discard(sw.side)
+            else:
+                break
+        return FeetReference(xy=xy, lift=lift, stance=frozenset(stance))
+
+    def zmp_at(self, t: float) -> Array:
+        """The ZMP reference at ``t`` (x, y, m, world): on the stance sole's centre in single
+        support, moving linearly to the next stance sole in double support (over the last
+        0.8 s of the start, from between the feet to the first stance foot; over 0.4 s after
+        the last step, back between the feet)."""
+        feet = self.feet_at(t)
+        sole = {s: feet.xy[s] + SOLE_OFFSET for s in SIDES}
+        if len(feet.stance) == 1:
+            return sole[next(iter(feet.stance))]
+        middle = 0.5 * (sole["left"] + sole["right"])
+        upcoming = next((sw for sw in self.swings if sw.t_lift > t), None)
+        done = [sw for sw in self.swings if sw.t_land <= t]
+        if not done:
+            if upcoming is None:
+                return middle
+            u = min(1.0, max(0.0, (t - (self.cfg.start_s - 0.8)) / 0.8))
+            return middle + (sole[_other(upcoming.side)] - middle) * (u * u * (3.0 - 2.0 * u))
+        last = done[-1]
+        if upcoming is None:
+            u = min(1.0, (t - last.t_land) / 0.4)
+            return sole[last.side] + (middle - sole[last.side]) * u
+        # from the foot that just landed to the next stance foot (the one that does not swing)
+        ds = self.cfg.double_support_s
+        u = min(1.0, max(0.0, (t - (upcoming.t_lift - ds)) / ds))
+        return sole[last.side] + (sole[_other(upcoming.side)] - sole[last.side]) * u
