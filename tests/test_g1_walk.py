@@ -1,6 +1,6 @@
 """The G1 walks forward on its own controller (ZMP preview, pink whole-body IK, inverse-
-dynamics feed-forward, DCM ankle stabilizer, leg-kinematics + IMU state): research status,
-docs/g1.md. One 20 s walk (about 16 s of wall time) shared by the tests."""
+dynamics feed-forward, DCM ankle stabilizer, leg-kinematics + IMU state), docs/g1.md. Each
+walk is 20-24 s of sim time, about 15 s of wall time."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
-from common.config import SCENARIO_DIR, load_scenario
+from common.config import SCENARIO_DIR, load_scenario, set_param
 from common.g1 import source
 
 pytestmark = pytest.mark.slow
@@ -38,9 +38,10 @@ class Walk:
     """Largest |estimated − true| horizontal CoM, m."""
 
 
-@pytest.fixture(scope="module")
-def walk() -> Walk:
+def _walk(changes: dict[str, float]) -> Walk:
     scenario = load_scenario(SCENARIO_DIR / "g1_walk_forward.toml")
+    for dotted, value in changes.items():
+        scenario = set_param(scenario, dotted, value)
     world = make_world(scenario)
     assert isinstance(world, HumanoidWorld)
     start = world.truth().robots[0]
@@ -66,18 +67,16 @@ def walk() -> Walk:
     )
 
 
-def test_the_g1_walks_1_5_m_forward_without_falling(walk):
-    assert walk.fell_at is None
-    assert walk.distance > 1.5
-    assert walk.estimate_error < 0.05  # m: leg kinematics + IMU, no truth
-
-
-@pytest.mark.xfail(
-    strict=False,
-    reason="research (docs/g1.md): the walk reaches about 1.6 of the planned 2.05 m, and the "
-    "CoP rides the sole's edge (≥ 5 mm inside on about 60 % of ticks, not 99 %)",
+@pytest.mark.parametrize(
+    "changes",
+    [{}, {"g1_walk.step_length": 0.12}, {"g1_walk.single_support_s": 0.9}],
+    ids=["nominal", "longer_steps", "slower_swings"],
 )
-def test_the_g1_walks_2_m_with_the_cop_5_mm_inside_its_feet_on_99_percent_of_ticks(walk):
+def test_the_g1_walks_2_m_forward_with_the_cop_5_mm_inside_its_feet_on_99_percent_of_ticks(
+    changes,
+):
+    walk = _walk(changes)
     assert walk.fell_at is None
     assert walk.distance >= 2.0
     assert np.mean(walk.margins >= 0.005) >= 0.99
+    assert walk.estimate_error < 0.05  # m: leg kinematics + IMU, no truth
