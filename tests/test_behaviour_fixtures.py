@@ -24,6 +24,8 @@ import pytest
 from common import messages as m
 from common.config import load_scenario
 
+pytestmark = pytest.mark.composition  # in-process only: CI runs it beside the deployments
+
 FIXTURES = Path(__file__).parent / "fixtures"
 TRUTH = FIXTURES / "default_truth.npz"
 ATOL = 1e-6
@@ -60,6 +62,20 @@ def _assert_truth_matches(got: np.ndarray, want: np.ndarray) -> None:
     assert ticks.size == 0, (
         f"truth differs from tick {ticks[0]} (by up to {np.abs(got - want).max():.3g})"
     )
+
+
+def assert_recorded_truth_matches_the_fixture(
+    truths: list[m.Truth], upto: int | None = None, min_ticks: int = 7000
+) -> None:
+    """A deployment's recorded ``sim/truth`` of the default scenario (its goal sent at tick 0)
+    is the fixture's, tick for tick, to :data:`ATOL` / :data:`RTOL`: on the ticks both hold
+    (a run ends 1 s after its goal, the fixture 3 s after the plan), before ``upto`` if given,
+    and at least ``min_ticks`` of them."""
+    got = np.array([truth_row(t) for t in truths])
+    want = np.load(TRUTH)["truth"]
+    n = min(len(got), len(want), len(got) if upto is None else upto)
+    assert n >= min_ticks, (len(got), len(want), upto)
+    _assert_truth_matches(got[:n], want[:n])
 
 
 def test_the_default_scenarios_first_20_seconds_of_truth_match_the_fixture() -> None:

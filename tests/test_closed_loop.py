@@ -27,6 +27,8 @@ from common.geometry import se2, se2_inv, se2_params, wrap_angle
 from common.loop import Composition, TickRecord
 from common.messages import PayloadCmd, SlipCmd
 
+pytestmark = pytest.mark.composition  # in-process only: CI runs it beside the deployments
+
 
 def _goal_error(scenario: Scenario, table: list[float]) -> tuple[float, float]:
     g = scenario.world.goal

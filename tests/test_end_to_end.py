@@ -25,6 +25,7 @@ from services.recorder.reading import iter_run
 from tests.conftest import ROOT, wait_for
 from tests.deployment import Launched, assert_transport_ok, read_messages
 from tests.rrd import read_rrd
+from tests.test_behaviour_fixtures import assert_recorded_truth_matches_the_fixture
 
 pytestmark = pytest.mark.slow
 SCENARIOS = ROOT / "scenarios"
@@ -113,18 +114,13 @@ def test_the_run_converts_to_rrd_that_rerun_verifies(default_run, tmp_path: Path
     )
 
 
-def test_same_scenario_twice_gives_identical_truth(default_run, tmp_path: Path) -> None:
-    first, _ = default_run
-    second = Run(tmp_path, ["--timeout", "60"])
-    second.wait(200)
-
-    def truths(path: Path) -> list[bytes]:
-        return [r.payload for r in iter_run(path) if r.key.endswith("/sim/truth")]
-
-    a, b = truths(first.mcap()), truths(second.mcap())
-    n = min(len(a), len(b))
-    assert n >= 600, f"only {n} common ticks"
-    assert a[:n] == b[:n]
+def test_same_scenario_twice_gives_identical_truth(default_run) -> None:
+    """Today's deployment gives the truth recorded in the fixture on another day, on
+    another machine (tests/test_behaviour_fixtures.py), on every tick."""
+    run, _ = default_run
+    assert_recorded_truth_matches_the_fixture(
+        read_messages(run.mcap(), run.key("sim/truth"), m.Truth)
+    )
 
 
 def test_the_deployment_runs_exactly_the_in_process_composition(default_run) -> None:

@@ -25,7 +25,7 @@ from common.geometry import wrap_angle
 from common.loop import Composition
 from common.messages import SlipCmd
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.composition]
 
 
 def _room(**overrides: object) -> dict:

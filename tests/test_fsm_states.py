@@ -24,7 +24,7 @@ from common.geometry import wrap_angle
 from common.loop import Composition
 from common.messages import SlipCmd
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.composition]
 
 RECOVERY_STEPS = 12
 """Steps (one foot each, ``gait.step_duration`` apart) the pair may take to get back in sync."""

@@ -12,7 +12,7 @@ import pytest
 from common.config import SCENARIO_DIR, load_scenario, set_param
 from common.g1 import source
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.composition]
 
 try:
     source.description_dir()

@@ -11,7 +11,6 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from common import config as cfg
@@ -21,7 +20,7 @@ from services.launcher import netns
 from services.recorder.analysis import analyse
 from tests.conftest import ROOT
 from tests.deployment import Launched, assert_transport_ok, read_messages
-from tests.test_behaviour_fixtures import ATOL, RTOL, TRUTH, truth_row
+from tests.test_behaviour_fixtures import assert_recorded_truth_matches_the_fixture
 
 pytestmark = pytest.mark.skipif(
     netns.usable() is not None, reason=f"ip netns not usable here: {netns.usable()}"
@@ -57,12 +56,7 @@ def test_fig2_in_namespaces_reaches_the_goal_with_the_single_host_truth(tmp_path
         assert re.search(rf"router up\" listen=tls/10\.77\..* host=router\.{host}", run_log), host
     report = analyse(mcap)
     assert_transport_ok(report, cfg.load_scenario())
-    got = np.array([truth_row(t) for t in read_messages(mcap, run.key("sim/truth"), m.Truth)])
-    want = np.load(TRUTH)["truth"]
-    n = min(len(got), len(want))
-    assert n > 7000, (len(got), len(want))  # the run ends 1 s after the goal, the fixture 3 s
-    off = np.flatnonzero(~np.isclose(got[:n], want[:n], rtol=RTOL, atol=ATOL).all(axis=1))
-    assert off.size == 0, f"truth differs from the single-host run's from tick {off[0]}"
+    assert_recorded_truth_matches_the_fixture(read_messages(mcap, run.key("sim/truth"), m.Truth))
 
 
 def test_a_failed_start_leaves_no_namespace_behind(tmp_path: Path) -> None:

@@ -14,7 +14,6 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from common import config as cfg
@@ -25,7 +24,7 @@ from services.launcher import netns
 from services.recorder.analysis import analyse
 from tests.conftest import ROOT
 from tests.deployment import assert_transport_ok, read_messages
-from tests.test_behaviour_fixtures import ATOL, RTOL, TRUTH, truth_row
+from tests.test_behaviour_fixtures import assert_recorded_truth_matches_the_fixture
 
 pytestmark = [
     pytest.mark.slow,
@@ -109,12 +108,8 @@ def test_one_launcher_per_real_host_runs_fig2_to_the_goal_with_the_single_host_t
         assert f"router.{host} is up" in text, (host, text[-3000:])
     mcap = Path(re.findall(r"MCAP: (\S+)", log)[-1])
     assert_transport_ok(analyse(mcap), cfg.load_scenario())
-    got = np.array([truth_row(t) for t in read_messages(mcap, "tandem/sim/truth", m.Truth)])
-    want = np.load(TRUTH)["truth"]
     # The world's simulator outlives the central MPC (its launcher stops on its own Ctrl-C,
     # after central's): the ticks from the MPC's last command on are not the fixture's.
     last = read_messages(mcap, "tandem/robot/1/com_cmd", m.ComCmd)[-1].header.tick
-    n = min(len(got), len(want), last)
-    assert n > 7000, (len(got), len(want))
-    off = np.flatnonzero(~np.isclose(got[:n], want[:n], rtol=RTOL, atol=ATOL).all(axis=1))
-    assert off.size == 0, f"truth differs from the single-host run's from tick {off[0]}"
+    truths = read_messages(mcap, "tandem/sim/truth", m.Truth)
+    assert_recorded_truth_matches_the_fixture(truths, upto=last)

@@ -30,6 +30,7 @@ from common.security.layout import Secrets
 from services.recorder.analysis import analyse
 from tests.conftest import ZENOH_CLI, wait_for
 from tests.deployment import Launched, assert_transport_ok, read_messages
+from tests.test_behaviour_fixtures import assert_recorded_truth_matches_the_fixture
 
 SERVICES = ("recorder", "planner", "central_mpc", "robot_agent.1", "robot_agent.2", "simulator")
 
@@ -244,31 +245,24 @@ def test_secrets_are_private(tmp_path: Path) -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.timeout(2400)  # two whole runs, minutes each on a shared 2-core machine
+@pytest.mark.timeout(1200)
 def test_the_default_scenario_under_security_reaches_its_goal_with_the_same_truth(
     tmp_path: Path,
 ) -> None:
-    """``tandem up --secure``-like (TLS + passwords + access control on loopback) against the
-    plain run: both reach the goal, and lockstep makes every tick's truth the same."""
-    scenario = cfg.load_scenario()
-    truths: dict[str, dict[int, m.Truth]] = {}
-    for name, secrets in (("plain", None), ("secure", generate(tmp_path / "secrets"))):
-        (tmp_path / name).mkdir()
-        run = Launched(tmp_path / name, ["--exit-on-goal", "--timeout", "900"], secrets=secrets)
-        status = run.wait(960)
-        assert status == 0, run.log()[-4000:]
-        report = analyse(run.mcap())
-        assert_transport_ok(report, scenario)
-        if secrets is not None:
-            assert "secure: mutual TLS, passwords, access control" in run.log()
-            assert "msg=refused" not in run.log(), run.log()[-4000:]
-        recorded = read_messages(run.mcap(), run.key("sim/truth"), m.Truth)
-        truths[name] = {t.header.tick: t for t in recorded}
-    common = sorted(truths["plain"].keys() & truths["secure"].keys())
-    shorter = min(len(truths["plain"]), len(truths["secure"]))
-    assert len(common) >= shorter - 120, (len(common), shorter)  # the ends differ by the exit
-    differing = [k for k in common if truths["plain"][k] != truths["secure"][k]]
-    assert not differing, f"{len(differing)} ticks differ, first {differing[:5]}"
+    """``tandem up --secure``-like (TLS + passwords + access control on loopback): the goal is
+    reached, nothing is refused, and lockstep makes every tick's truth the plain run's (the
+    fixture, which the deployment without security matches too: tests/test_end_to_end.py)."""
+    run = Launched(
+        tmp_path, ["--exit-on-goal", "--timeout", "900"], secrets=generate(tmp_path / "secrets")
+    )
+    status = run.wait(960)
+    assert status == 0, run.log()[-4000:]
+    assert_transport_ok(analyse(run.mcap()), cfg.load_scenario())
+    assert "secure: mutual TLS, passwords, access control" in run.log()
+    assert "msg=refused" not in run.log(), run.log()[-4000:]
+    assert_recorded_truth_matches_the_fixture(
+        read_messages(run.mcap(), run.key("sim/truth"), m.Truth)
+    )
 
 
 def test_the_docs_ownership_table_is_the_grants() -> None:
