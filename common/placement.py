@@ -16,6 +16,8 @@ the services on each, and which hosts' routers each host's router connects to.
     between = ["robot2", "central"]
     rate_kbit = 2000                  # kbit/s each way (tc tbf)
     loss = 0.01                       # fraction of packets dropped each way (iptables)
+    delay_ms = 5.0                    # one-way delay, ms (a relay: services.launcher.link_relay)
+    jitter_ms = 3.0                   # ± ms around it, uniform (0 <= jitter_ms <= delay_ms)
 
 Every host runs a router; the host's services connect to their own router on the host
 (``tls/127.0.0.1:<port>``), and a router reaches the router of each of its ``uplinks``. Each
@@ -23,9 +25,9 @@ uplink is one link between two hosts (in ``tandem up --placement``, a veth pair 
 network namespaces). :func:`load_placement` checks the file and names the field at fault.
 
 A ``[[link]]`` shapes one link in ``tandem up --placement`` (:mod:`services.launcher.netns`):
-a rate limit (a token bucket, ``tc tbf``) and random loss (``iptables -m statistic``). No
-delay or jitter: this kernel has no ``netem``, and a delay would need a userspace relay on
-the link.
+a rate limit (a token bucket, ``tc tbf``) and random loss (``iptables -m statistic``), and a
+delay with jitter by a userspace TCP relay between the two routers
+(:mod:`services.launcher.link_relay`): this kernel has no ``netem``.
 """
 
 from __future__ import annotations
@@ -40,6 +42,10 @@ from common.keys import SERVICES
 PLACEMENTS = Path(__file__).resolve().parent.parent / "placements"
 FIG2 = PLACEMENTS / "fig2.toml"
 """The paper's Fig. 2: central PC, two robots, and the world (the simulator)."""
+
+
+MAX_DELAY_MS = 10_000.0
+"""Longest one-way delay a link may have, ms."""
 
 
 class PlacementError(ValueError):
@@ -63,6 +69,10 @@ class Link(msgspec.Struct, forbid_unknown_fields=True, kw_only=True, frozen=True
     """Rate limit, kbit/s (None: the veth's own)."""
     loss: float = 0.0
     """Fraction of packets dropped, 0 ≤ loss < 1."""
+    delay_ms: float = 0.0
+    """One-way delay, ms, 0 ≤ delay_ms ≤ :data:`MAX_DELAY_MS` (0: no relay on the link)."""
+    jitter_ms: float = 0.0
+    """Half-width of the uniform spread around the delay, ms, 0 ≤ jitter_ms ≤ delay_ms."""
 
 
 class Placement(msgspec.Struct, forbid_unknown_fields=True, kw_only=True, frozen=True):
@@ -128,6 +138,14 @@ def check(placement: Placement, source: str = "<placement>") -> Placement:
             raise PlacementError(f"{source}: link[{i}].rate_kbit: must be > 0 kbit/s")
         if not 0.0 <= cond.loss < 1.0:
             raise PlacementError(f"{source}: link[{i}].loss: a fraction, 0 <= loss < 1")
+        if not 0.0 <= cond.delay_ms <= MAX_DELAY_MS:
+            raise PlacementError(
+                f"{source}: link[{i}].delay_ms: 0 <= delay_ms <= {MAX_DELAY_MS:g} ms"
+            )
+        if not 0.0 <= cond.jitter_ms <= cond.delay_ms:
+            raise PlacementError(
+                f"{source}: link[{i}].jitter_ms: 0 <= jitter_ms <= delay_ms ({cond.delay_ms:g} ms)"
+            )
     return placement
 
 

@@ -10,6 +10,12 @@ issues each host's router a certificate for its addresses (IP SANs) and a passwo
 (``router.<host>``: :func:`common.security.acl.router_user`), and each host the
 certificate its services present. The launcher stays in the root namespace, the
 operator's machine, linked to the operator host's router.
+
+A link with a delay (``[[link]] delay_ms``, namespaces only) gets a relay
+(:mod:`services.launcher.link_relay`) in the upstream host's namespace, on the upstream's
+address of that link at :func:`relay_port`: the downstream router connects to the relay,
+the relay to the upstream router (the upstream's certificate still names the address the
+downstream dials, so TLS checks it as before).
 """
 
 from __future__ import annotations
@@ -94,12 +100,48 @@ def operator_endpoint(placement: Placement, network: Addressing) -> str:
     return f"tls/{address}:{placement.port}"
 
 
+def relay_port(port: int) -> int:
+    """The port of a delayed link's relay, beside the routers' ``port``."""
+    return port + 1 if port < 65535 else port - 1
+
+
+def relay_name(host: str, up: str) -> str:
+    """The relay's process name on the link from ``host`` to its uplink ``up``."""
+    return f"relay.{host}-{up}"
+
+
+def _delayed(placement: Placement, network: Addressing, host: str, up: str) -> bool:
+    cond = placement.conditions(host, up)
+    return isinstance(network, netns.Network) and cond is not None and cond.delay_ms > 0.0
+
+
+def relay_children(placement: Placement, network: netns.Network) -> list[Child]:
+    """One relay per delayed link, in the upstream host's namespace (seeded by link index)."""
+    relays = []
+    for index, (host, up) in enumerate(placement.links()):
+        cond = placement.conditions(host, up)
+        if cond is None or cond.delay_ms <= 0.0:
+            continue
+        address = network.address(up, host)
+        argv = [sys.executable, "-m", "services.launcher.link_relay"]
+        argv += ["--listen", f"{address}:{relay_port(placement.port)}"]
+        argv += ["--upstream", f"{address}:{placement.port}"]
+        argv += ["--delay-ms", f"{cond.delay_ms:g}", "--jitter-ms", f"{cond.jitter_ms:g}"]
+        argv += ["--seed", str(index)]
+        relays.append(Child(relay_name(host, up), [*network.exec(up), *argv]))
+    return relays
+
+
 def router_child(placement: Placement, network: Addressing, host: str) -> Child:
     """``host``'s router: listening on each of its addresses and 127.0.0.1, linked to its
-    uplinks' routers."""
+    uplinks' routers (through the link's relay if the link has a delay)."""
     port = placement.port
     listen = [f"tls/{a}:{port}" for a in (*network.own(host), "127.0.0.1")]
-    connect = [f"tls/{network.address(up, host)}:{port}" for up in placement.hosts[host].uplinks]
+    connect = [
+        f"tls/{network.address(up, host)}:"
+        f"{relay_port(port) if _delayed(placement, network, host, up) else port}"
+        for up in placement.hosts[host].uplinks
+    ]
     argv = [sys.executable, "-m", "common.router", "--host", router_user(host)]
     argv += [a for e in listen for a in ("--listen", e)]
     argv += [a for e in connect for a in ("--connect", e)]
@@ -107,8 +149,10 @@ def router_child(placement: Placement, network: Addressing, host: str) -> Child:
 
 
 def place(services: list[Child], placement: Placement, network: netns.Network) -> list[Child]:
-    """Every host's router, then ``services`` moved onto their hosts (in their order)."""
-    routers = [router_child(placement, network, host) for host in placement.hosts]
+    """Every delayed link's relay, every host's router, then ``services`` moved onto their
+    hosts (in their order)."""
+    routers = relay_children(placement, network) if isinstance(network, netns.Network) else []
+    routers += [router_child(placement, network, host) for host in placement.hosts]
     for child in services:
         host = placement.host_of(child.name)
         child.argv = [*network.exec(host), *child.argv]

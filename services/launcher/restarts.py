@@ -24,8 +24,9 @@ RESTART_BY_DEFAULT = frozenset({"router", "planner", "recorder"})
 
 
 def is_router(name: str) -> bool:
-    """``router``, or a placement's ``router.<host>``."""
-    return name == "router" or name.startswith("router.")
+    """The network's processes: ``router``, a placement's ``router.<host>``, or a delayed
+    link's relay ``relay.<host>-<uplink>`` (started, restarted and stopped as routers)."""
+    return name == "router" or name.startswith(("router.", "relay."))
 
 
 BACKOFF_S = 0.5
