@@ -67,8 +67,8 @@ def test_the_relay_delivers_every_byte_in_order_and_unchanged(echo: tuple[str, i
 def test_one_way_delay_has_the_configured_mean_and_uniform_spread() -> None:
     """200 round trips through a 5 ± 3 ms relay, each leg timed on one clock: the one-way
     delay's mean is within 1 ms of 5 ms, its spread that of a uniform 2-8 ms (interquartile
-    range 3 ms: robust to the odd leg a busy CPU stalls), and no leg is under 2 ms or
-    (but for 1 %) over 8 ms plus scheduling slack."""
+    range 3 ms: robust to the odd leg a busy CPU stalls), no leg under 2 ms, and 95 % of
+    them under 8 ms plus 0.5 ms of scheduling slack (uniform: p95 is 7.7 ms)."""
     server = socket.create_server(("127.0.0.1", 0))
     delay = Delay(0.005, 0.003)
     with Relay(("127.0.0.1", 0), server.getsockname()[:2], delay, seed=1) as relay:
@@ -94,7 +94,8 @@ def test_one_way_delay_has_the_configured_mean_and_uniform_spread() -> None:
     q1, _, q3 = statistics.quantiles(ms, n=4)
     assert abs(mean - 5.0) < 1.0, (mean, q1, q3)
     assert 2.4 < q3 - q1 < 3.6, (mean, q1, q3)
-    assert min(ms) > 2.0 and sorted(ms)[-5] < 8.0 + 1.0, (min(ms), max(ms))
+    p95 = statistics.quantiles(ms, n=20)[-1]
+    assert min(ms) > 2.0 and p95 < 8.5, (min(ms), p95)
 
 
 def test_a_chunk_never_overtakes_the_one_before_it(echo: tuple[str, int]) -> None:
