@@ -69,6 +69,24 @@ def test_a_dict_like_fig2_is_the_shipped_file() -> None:
             lambda d: d.update(link=[{"between": ["central", "robot1"], "rate_kbit": 0}]),
             "link[0].rate_kbit",
         ),
+        (
+            lambda d: d.update(link=[{"between": ["central", "robot1"], "delay_ms": -1.0}]),
+            "link[0].delay_ms",
+        ),
+        (
+            lambda d: d.update(link=[{"between": ["central", "robot1"], "delay_ms": 1e6}]),
+            "link[0].delay_ms",
+        ),
+        (
+            lambda d: d.update(
+                link=[{"between": ["central", "robot1"], "delay_ms": 2.0, "jitter_ms": 3.0}]
+            ),
+            "link[0].jitter_ms",
+        ),
+        (
+            lambda d: d.update(link=[{"between": ["central", "robot1"], "delay_ms": "5"}]),
+            "link[0].delay_ms",
+        ),
     ],
 )
 def test_a_bad_placement_is_refused_naming_the_field(change, names: str) -> None:
@@ -156,3 +174,11 @@ def test_up_on_a_real_host_refuses_secrets_made_for_other_addresses(tmp_path: Pa
     args = build_parser().parse_args([*argv, "--out", str(tmp_path / "runs")])
     with pytest.raises(SystemExit, match=r"router\.central's certificate .* 192\.0\.2\.10"):
         Deployment(args, args.scenario)
+
+
+def test_a_links_delay_and_jitter_load_from_the_file(tmp_path: Path) -> None:
+    """``[[link]] delay_ms, jitter_ms``: typed floats on the link's conditions."""
+    text = FIG2.read_text() + '\n[[link]]\nbetween = ["robot2", "central"]\ndelay_ms = 5\n'
+    (tmp_path / "p.toml").write_text(text + "jitter_ms = 3.0\n")
+    cond = load_placement(tmp_path / "p.toml").conditions("central", "robot2")
+    assert cond is not None and (cond.delay_ms, cond.jitter_ms) == (5.0, 3.0)

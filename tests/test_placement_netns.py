@@ -169,3 +169,71 @@ def msgspec_builtins(placement: object) -> dict:
     import msgspec
 
     return msgspec.to_builtins(placement)
+
+
+_STAND_IN = """
+import socket, sys
+server = socket.create_server((sys.argv[1], int(sys.argv[2]))); print("ready", flush=True)
+conn, _ = server.accept()
+while (data := conn.recv(100)):
+    conn.sendall(data)
+"""
+_PING = """
+import socket, sys, time
+for _ in range(100):
+    try:
+        tcp = socket.create_connection((sys.argv[1], int(sys.argv[2])), timeout=1.0); break
+    except OSError:
+        time.sleep(0.05)
+tcp.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+rtts = []
+for i in range(20):
+    start = time.monotonic(); tcp.sendall(b"ping"); assert tcp.recv(4) == b"ping"
+    rtts.append(time.monotonic() - start)
+print(min(rtts), sum(rtts) / len(rtts), flush=True)
+"""
+
+
+def test_a_delayed_link_puts_a_relay_between_its_routers() -> None:
+    """``[[link]] delay_ms = 5, jitter_ms = 3`` on robot1–central: robot1's router dials a
+    relay on central's address of that link (the relay's port), the relay runs in central's
+    namespace and forwards to central's router's port there; the undelayed links dial the
+    routers directly. Run for real in the namespaces (a stand-in for central's router),
+    robot1's round trips through the relay take 4-16 ms (two legs of 2-8 ms)."""
+    from common.placement import load_placement, placement_from_dict
+    from services.launcher import placed
+
+    raw = msgspec_builtins(load_placement())
+    raw["link"] = [{"between": ["robot1", "central"], "delay_ms": 5.0, "jitter_ms": 3.0}]
+    placement = placement_from_dict(raw)
+    net = netns.create(placement)
+    procs: list[subprocess.Popen] = []
+    try:
+        children = {c.name: c for c in placed.place([], placement, net)}
+        central = net.address("central", "robot1")
+        relay_at = f"{central}:{placed.relay_port(placement.port)}"
+        relay = children["relay.robot1-central"]
+        assert [n for n in children if n.startswith("relay.")] == ["relay.robot1-central"]
+        assert relay.argv[:4] == net.exec("central")
+        assert relay.argv[relay.argv.index("--listen") + 1] == relay_at
+        assert relay.argv[relay.argv.index("--upstream") + 1] == f"{central}:{placement.port}"
+        assert f"tls/{relay_at}" in children["router.robot1"].argv
+        robot2_dials = f"tls/{net.address('central', 'robot2')}:{placement.port}"
+        assert robot2_dials in children["router.robot2"].argv
+        stand_in = subprocess.Popen(
+            [*net.exec("central"), sys.executable, "-c", _STAND_IN, central, str(placement.port)],
+            stdout=subprocess.PIPE,
+            text=True,
+        )
+        procs.append(stand_in)
+        assert stand_in.stdout is not None and stand_in.stdout.readline().strip() == "ready"
+        procs.append(subprocess.Popen(relay.argv, cwd=ROOT, stderr=subprocess.DEVNULL))
+        ping = [*net.exec("robot1"), sys.executable, "-c", _PING, *relay_at.split(":")]
+        done = subprocess.run(ping, capture_output=True, text=True, timeout=30, check=True)
+        fastest, mean = (float(v) for v in done.stdout.split())
+    finally:
+        for proc in procs:
+            proc.kill()
+            proc.wait()
+        net.delete()
+    assert fastest > 0.004 and 0.006 < mean < 0.016, (fastest, mean)
