@@ -1,6 +1,7 @@
 """``tandem bench NAME [options]``: run one benchmark (each prints its figures and a peer ratio).
 
-Names: bus, recorder, mpc, planner, sim, agent, deployment, realtime, campaign, fuzz, security.
+Names: bus, recorder, mpc, planner, sim, agent, deployment, realtime, campaign, fuzz, security,
+link.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ BENCHMARKS = {
     "campaign": "benchmarks.bench_campaign",
     "fuzz": "benchmarks.bench_fuzz",
     "security": "benchmarks.bench_security",
+    "link": "benchmarks.bench_link",
 }
 
 
