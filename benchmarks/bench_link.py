@@ -6,9 +6,10 @@ loopback connection, measured in the same run.
 An echo server on 127.0.0.1; a client sends 64-byte messages one at a time (TCP_NODELAY)
 and times each round trip, first straight to the echo server, then through a
 :class:`services.launcher.link_relay.Relay` in front of it. Each round trip crosses the
-relay twice, so its ideal is 2 × delay with the spread of two uniform draws (p50 at
-2 × delay). The peer is the direct connection: the ratio says what the relay adds; the
-excess over 2 × delay is the relay's own cost (threads, the GIL, timer slack).
+relay twice, so its ideal is 2 × delay with the spread of two uniform draws (a triangle:
+p50 at 2 × delay, p99 at 2 × delay + 2 × jitter × (1 − √0.02)). The peer is the direct
+connection: the ratio says what the relay adds; the excess over 2 × delay is the relay's
+own cost (threads, the GIL, timer slack).
 """
 
 from __future__ import annotations
@@ -91,7 +92,8 @@ def main(argv: list[str] | None = None) -> int:
     )
     d50, d99 = _line("direct loopback", direct)
     r50, r99 = _line("through the relay (2 legs)", relayed)
-    print(f"  ideal through the relay: p50 {2 * args.delay_ms:.3f} ms (2 × delay)")
+    ideal99 = 2 * args.delay_ms + 2 * args.jitter_ms * (1 - 0.02**0.5)  # two uniforms' sum
+    print(f"  ideal through the relay: p50 {2 * args.delay_ms:.3f} ms  p99 {ideal99:.3f} ms")
     print(
         f"  relay excess over 2 × delay: p50 {r50 - 2 * args.delay_ms:+.3f} ms;"
         f" ratio relay / direct: p50 {r50 / d50:.0f}×  p99 {r99 / d99:.0f}×"
