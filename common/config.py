@@ -339,12 +339,17 @@ class RobotConfig(Section, kw_only=True):
 
 
 class G1WalkConfig(Section, kw_only=True):
-    """The G1's walking controller (services/robot_agent/g1): a straight walk forward."""
+    """The G1's walking controller (services/robot_agent/g1): a straight walk, forward,
+    backward or sideways."""
 
     steps: int = 22
     """Footsteps; the first is half a step, the last brings the feet together."""
     step_length: float = 0.10
-    """Distance between successive footholds along the walking direction, m."""
+    """Distance between successive footholds along x of the start heading, m (negative:
+    backward)."""
+    step_lateral: float = 0.0
+    """Distance between successive footholds along y of the start heading, m (positive: to
+    the left; the foot on that side steps first)."""
     start_s: float = 1.0
     """Double support before the first step (the CoM moves over the first stance foot), s."""
     single_support_s: float = 0.6
@@ -353,6 +358,9 @@ class G1WalkConfig(Section, kw_only=True):
     """Double support between steps, s."""
     end_s: float = 1.5
     """Standing after the last step, s."""
+    reanchor: bool = True
+    """Whether the plan, the ZMP reference and the preview's CoM follow each foothold as it
+    lands (its leg-kinematics pose, services/robot_agent/g1/controller.py)."""
     swing_height: float = 0.04
     """Peak foot lift, m."""
     preview_horizon_s: float = 1.6

@@ -1,6 +1,7 @@
-"""The G1 walks forward on its own controller (ZMP preview, pink whole-body IK, inverse-
-dynamics feed-forward, DCM ankle stabilizer, leg-kinematics + IMU state), docs/g1.md. Each
-walk is 20-24 s of sim time, about 15 s of wall time."""
+"""The G1 walks forward, backward and sideways on its own controller (ZMP preview re-anchored
+on the footholds as they land, pink whole-body IK, inverse-dynamics feed-forward, DCM ankle
+stabilizer, leg-kinematics + IMU state), docs/g1.md. The forward walks are 20-28 s of sim
+time (about 15 s of wall time each), the others 13-17 s."""
 
 from __future__ import annotations
 
@@ -28,41 +29,57 @@ from services.simulator.zmp import polygon_margin  # noqa: E402
 
 @dataclass(frozen=True)
 class Walk:
-    distance: float
-    """CoM travel along x, m."""
+    travel: np.ndarray
+    """CoM travel x, y, m, world."""
     fell_at: float | None
     """Sim time of the fall, s (None: no fall)."""
     margins: np.ndarray
     """CoP margin inside the support polygon per tick, m."""
+    zmp_errors: np.ndarray
+    """|measured CoP − planned ZMP| per tick, m."""
     estimate_error: float
     """Largest |estimated − true| horizontal CoM, m."""
 
+    def summary(self) -> str:
+        """The figures, for assertion messages."""
+        return (
+            f"travel {self.travel.round(3)} m, fell at {self.fell_at}, "
+            f"CoP ≥ 5 mm inside on {np.mean(self.margins >= 0.005):.1%} of ticks, "
+            f"CoP − planned ZMP mean {1e3 * self.zmp_errors.mean():.1f} mm "
+            f"p99 {1e3 * np.percentile(self.zmp_errors, 99):.1f} mm, "
+            f"CoM estimate error ≤ {1e3 * self.estimate_error:.0f} mm"
+        )
 
-def _walk(changes: dict[str, float]) -> Walk:
-    scenario = load_scenario(SCENARIO_DIR / "g1_walk_forward.toml")
+
+def _walk(name: str, changes: dict[str, float]) -> Walk:
+    scenario = load_scenario(SCENARIO_DIR / f"{name}.toml")
     for dotted, value in changes.items():
         scenario = set_param(scenario, dotted, value)
     world = make_world(scenario)
     assert isinstance(world, HumanoidWorld)
-    start = world.truth().robots[0]
+    start = np.array(world.truth().robots[0].com[:2])
     pelvis = world.data.qpos[:2]
     ctl = WalkController(scenario, world.readings(1), (float(pelvis[0]), float(pelvis[1])))
-    margins, errors, fell_at = [], [], None
+    margins, zmp_errors, errors, fell_at = [], [], [], None
     while not ctl.done(world.time):
+        commanded_at = world.time
         cmd = ctl.step(world.readings(1))
         world.command_joints(1, cmd.targets, cmd.torques)
         world.step()
         truth = world.truth().robots[0]
         margins.append(polygon_margin(truth.zmp, truth.support_polygon))
+        planned = ctl.planned_zmp(commanded_at)
+        zmp_errors.append(float(np.linalg.norm(np.array(truth.zmp[:2]) - planned)))
         assert ctl.estimate is not None
         errors.append(float(np.linalg.norm(ctl.estimate.com[:2] - np.array(truth.com[:2]))))
         if truth.fallen:
             fell_at = world.time
             break
     return Walk(
-        distance=truth.com[0] - start.com[0],
+        travel=np.array(truth.com[:2]) - start,
         fell_at=fell_at,
         margins=np.array(margins),
+        zmp_errors=np.array(zmp_errors),
         estimate_error=max(errors),
     )
 
@@ -75,8 +92,27 @@ def _walk(changes: dict[str, float]) -> Walk:
 def test_the_g1_walks_2_m_forward_with_the_cop_5_mm_inside_its_feet_on_99_percent_of_ticks(
     changes,
 ):
-    walk = _walk(changes)
-    assert walk.fell_at is None
-    assert walk.distance >= 2.0
-    assert np.mean(walk.margins >= 0.005) >= 0.99
-    assert walk.estimate_error < 0.05  # m: leg kinematics + IMU, no truth
+    walk = _walk("g1_walk_forward", changes)
+    assert walk.fell_at is None, walk.summary()
+    assert walk.travel[0] >= 2.0, walk.summary()
+    assert np.mean(walk.margins >= 0.005) >= 0.99, walk.summary()
+    assert walk.estimate_error < 0.05, walk.summary()  # m: leg kinematics + IMU, no truth
+
+
+@pytest.mark.parametrize(
+    ("name", "aim"),
+    [
+        ("g1_walk_backward", (-1.0, 0.0)),
+        ("g1_walk_sideways_left", (0.0, 0.5)),
+        ("g1_walk_sideways_right", (0.0, -0.5)),
+    ],
+)
+def test_the_g1_walks_its_scenario_with_its_cop_inside_its_feet_and_on_the_planned_zmp(name, aim):
+    walk = _walk(name, {})
+    aim_xy = np.array(aim)
+    assert walk.fell_at is None, walk.summary()
+    assert np.dot(walk.travel, aim_xy) / np.dot(aim_xy, aim_xy) >= 0.9, walk.summary()
+    assert np.mean(walk.margins >= 0.005) >= 0.99, walk.summary()
+    assert walk.zmp_errors.mean() <= 0.015, walk.summary()
+    assert np.percentile(walk.zmp_errors, 99) <= 0.040, walk.summary()
+    assert walk.estimate_error < 0.05, walk.summary()

@@ -5,6 +5,14 @@ it starts (x, y, m, world; heading 0: the walk goes along +x). The whole walk is
 then (``g1_walk`` section): footholds, ZMP reference and, by the ZMP preview, the CoM. Each
 tick :meth:`WalkController.step` turns the readings into the 29 servo targets (rad) and
 feed-forward torques (N·m) of ``common.g1.posture.joint_names`` order.
+
+Re-anchoring (``g1_walk.reanchor``): when a swing foot has landed (its ankle F/T loaded past
+the estimator's threshold, at the latest one double support after its planned landing), its
+leg-kinematics anchor (services.robot_agent.g1.estimator) minus its planned foothold, e, moves
+the rest of the walk: the remaining footholds and the standing foot's (walk_plan.WalkPlan
+.shift), the ZMP reference and the preview's CoM (the preview is linear: its trajectory from
+a state moved by e over a reference moved by e is the old one moved by e), and the IK's base
+(the joints do not jump). The plan's frame then is where the feet really are.
 """
 
 from __future__ import annotations
@@ -21,7 +29,7 @@ from common.g1.mujoco_model import SOLE_DEPTH
 from common.g1.pinocchio_model import pinocchio_model
 from common.g1.posture import joint_names, quat_wxyz_to_xyzw
 from common.g1.readings import G1Readings
-from services.robot_agent.g1.estimator import BaseEstimate, LegImuEstimator
+from services.robot_agent.g1.estimator import LOAD_THRESHOLD, BaseEstimate, LegImuEstimator
 from services.robot_agent.g1.feedforward import Feedforward
 from services.robot_agent.g1.preview import com_trajectory, preview_gains
 from services.robot_agent.g1.stabilizer import DcmStabilizer
@@ -100,6 +108,10 @@ class WalkController:
         self._q_prev = self.ik.q.copy()
         self._v_prev = np.zeros(self.model.nv)
         self._joint_q = [self.model.joints[self.model.getJointId(n)].idx_q for n in joint_names()]
+        self.reanchor = cfg.reanchor
+        self._next_landing = 0
+        self.anchor_offsets: list[Array] = []
+        """Each re-anchoring's e, real − planned foothold, x, y, m."""
         self.estimate: BaseEstimate | None = None
         """The last tick's state estimate."""
 
@@ -107,11 +119,18 @@ class WalkController:
         """Whether the walk is over at sim time ``time`` (s)."""
         return time - self.t0 >= self.plan.end_time
 
+    def planned_zmp(self, time: float) -> Array:
+        """The preview's ZMP at sim time ``time`` (s), x, y, m, world (re-anchored so far)."""
+        k = min(max(0, round((time - self.t0) / self.dt)), self.ticks - 1)
+        return self.zmp_plan[k].copy()
+
     def step(self, r: G1Readings) -> JointCommand:
         """The servo command for the tick of readings ``r``."""
         t = r.time - self.t0
         k = min(max(0, round(t / self.dt)), self.ticks - 1)
         self.estimate = est = self.estimator.update(r)
+        if self.reanchor:
+            self._reanchor(t, k, est)
         feet = self.plan.feet_at(t)
         q = self.ik.step(self._feet_targets(t), np.array([*self.com_ref[k], self.z_c]), self.dt)
         v = pin.difference(self.model, self._q_prev, q) / self.dt
@@ -126,6 +145,24 @@ class WalkController:
             q, v, a, shares, shift if self.stabilizer.ankle_gain else None
         )
         return JointCommand(targets=q[self._joint_q].copy(), torques=torques)
+
+    def _reanchor(self, t: float, k: int, est: BaseEstimate) -> None:
+        """Move the rest of the walk onto the foothold that has just landed (module docstring)."""
+        swings = self.plan.swings
+        if self._next_landing >= len(swings):
+            return
+        sw = swings[self._next_landing]
+        landed = est.loads[sw.side] > LOAD_THRESHOLD and t >= sw.t_land
+        if not landed and t < sw.t_land + self.plan.cfg.double_support_s:
+            return
+        e = self.estimator.anchors[sw.side][:2] - sw.end
+        self.plan.shift(self._next_landing, e)
+        self.com_ref[k:] += e
+        self.zmp_plan[k:] += e
+        self.ik.translate(e)
+        self._q_prev[:2] += e
+        self.anchor_offsets.append(e)
+        self._next_landing += 1
 
     def _feet_targets(self, t: float) -> dict[str, pin.SE3]:
         feet = self.plan.feet_at(t)

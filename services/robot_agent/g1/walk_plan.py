@@ -2,14 +2,16 @@
 
 The feet are named by their ankle-roll frame: a foothold is that frame's x, y (m, world) on
 the floor; the sole's centre, where the ZMP reference sits in single support, is
-``SOLE_OFFSET`` ahead of it. The walk goes along +x of the start heading 0 (a straight
-walk; turning is not planned yet). Times in s from the start of the walk.
+``SOLE_OFFSET`` ahead of it. The walk is straight, each foothold ``(step_length,
+step_lateral)`` beyond the other foot's (heading 0, the start's; turning is not planned yet).
+Footholds are re-anchored as they land (:meth:`WalkPlan.shift`). Times in s from the start
+of the walk.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -62,15 +64,16 @@ class WalkPlan:
         self.cfg = cfg
         self.start_feet = {s: np.array(feet[s], dtype=float) for s in SIDES}
         pos = {s: self.start_feet[s].copy() for s in SIDES}
+        step = np.array([cfg.step_length, cfg.step_lateral])
         swings: list[Swing] = []
         t = cfg.start_s
-        side = "right"
+        side = "left" if cfg.step_lateral > 0.0 else "right"
         for i in range(cfg.steps):
-            ahead = 0.5 * cfg.step_length if i == 0 else cfg.step_length
+            ahead = 0.5 * step if i == 0 else step
             if i == cfg.steps - 1:
-                ahead = 0.0  # the last step brings the feet together
-            end = pos[side].copy()
-            end[0] = pos[_other(side)][0] + ahead
+                ahead = np.zeros(2)  # the last step brings the feet together
+            stance = pos[_other(side)]
+            end = stance + (self.start_feet[side] - self.start_feet[_other(side)]) + ahead
             swings.append(Swing(side, t, t + cfg.single_support_s, pos[side].copy(), end))
             pos[side] = end
             t += cfg.single_support_s + cfg.double_support_s
@@ -78,6 +81,20 @@ class WalkPlan:
         self.swings = swings
         self.end_time = t + cfg.end_s
         """When the walk is over (standing still), s."""
+
+    def shift(self, first: int, offset: Array) -> None:
+        """Move the plan from swing ``first`` on by ``offset`` (x, y, m): that swing's and the
+        later ones' footholds, and the foot that stands meanwhile (its last foothold)."""
+        side = self.swings[first].side
+        for i in range(first, len(self.swings)):
+            sw = self.swings[i]
+            self.swings[i] = replace(sw, start=sw.start + offset, end=sw.end + offset)
+        before = [i for i in range(first) if self.swings[i].side != side]
+        if before:
+            sw = self.swings[before[-1]]
+            self.swings[before[-1]] = replace(sw, end=sw.end + offset)
+        else:
+            self.start_feet[_other(side)] = self.start_feet[_other(side)] + offset
 
     def feet_at(self, t: float) -> FeetReference:
         """The feet reference at time ``t`` (s): a swing foot moves on a quintic in x, y and

@@ -53,6 +53,13 @@ class WholeBodyIK:
         """The desired configuration now."""
         return self.config.q
 
+    def translate(self, offset: Array) -> None:
+        """Move the desired configuration's base by ``offset`` (x, y, m, world); the joints
+        stay."""
+        q = self.config.q.copy()
+        q[:2] += offset
+        self.config.update(q)
+
     def converge(self, feet: dict[str, pin.SE3], com: Array, dt: float, n: int = 50) -> None:
         """Run ``n`` solves on fixed targets (before the first tick: a settled start)."""
         self._set(feet, com)
