@@ -361,6 +361,9 @@ class G1WalkConfig(Section, kw_only=True):
     reanchor: bool = True
     """Whether the plan, the ZMP reference and the preview's CoM follow each foothold as it
     lands (its leg-kinematics pose, services/robot_agent/g1/controller.py)."""
+    zmp_ramp: bool = False
+    """Whether the ZMP reference moves linearly from the standing sole to the landed one over
+    each double support (False: it steps onto the landed sole at the landing), docs/g1.md."""
     swing_height: float = 0.04
     """Peak foot lift, m."""
     preview_horizon_s: float = 1.6

@@ -117,7 +117,8 @@ class WalkPlan:
 
     def zmp_at(self, t: float) -> Array:
         """The ZMP reference at ``t`` (x, y, m, world): on the stance sole's centre in single
-        support, moving linearly to the next stance sole in double support (over the last
+        support; in double support on the sole that has just landed, or (``zmp_ramp``)
+        moving linearly from the other one to it (over the last
         0.8 s of the start, from between the feet to the first stance foot; over 0.4 s after
         the last step, back between the feet)."""
         feet = self.feet_at(t)
@@ -136,7 +137,9 @@ class WalkPlan:
         if upcoming is None:
             u = min(1.0, (t - last.t_land) / 0.4)
             return sole[last.side] + (middle - sole[last.side]) * u
-        # from the foot that just landed to the next stance foot (the one that does not swing)
+        if not self.cfg.zmp_ramp:  # on the foot that has just landed, all double support
+            return sole[last.side]
+        # from the foot that stood through the last swing to the one that has just landed
         ds = self.cfg.double_support_s
         u = min(1.0, max(0.0, (t - (upcoming.t_lift - ds)) / ds))
-        return sole[last.side] + (sole[_other(upcoming.side)] - sole[last.side]) * u
+        return sole[_other(last.side)] + (sole[last.side] - sole[_other(last.side)]) * u
