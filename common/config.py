@@ -350,6 +350,9 @@ class G1WalkConfig(Section, kw_only=True):
     step_lateral: float = 0.0
     """Distance between successive footholds along y of the start heading, m (positive: to
     the left; the foot on that side steps first)."""
+    turn_step: float = 0.0
+    """Yaw between successive footholds, rad (positive: to the left, the left foot steps
+    first); the step's x, y are along the yaw of the foot that stands."""
     start_s: float = 1.0
     """Double support before the first step (the CoM moves over the first stance foot), s."""
     single_support_s: float = 0.6

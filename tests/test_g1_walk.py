@@ -31,6 +31,8 @@ from services.simulator.zmp import polygon_margin  # noqa: E402
 class Walk:
     travel: np.ndarray
     """CoM travel x, y, m, world."""
+    yaw: float
+    """Pelvis yaw at the end, rad (world)."""
     fell_at: float | None
     """Sim time of the fall, s (None: no fall)."""
     margins: np.ndarray
@@ -43,7 +45,8 @@ class Walk:
     def summary(self) -> str:
         """The figures, for assertion messages."""
         return (
-            f"travel {self.travel.round(3)} m, fell at {self.fell_at}, "
+            f"travel {self.travel.round(3)} m, yaw {np.degrees(self.yaw):.1f}°, "
+            f"fell at {self.fell_at}, "
             f"CoP ≥ 5 mm inside on {np.mean(self.margins >= 0.005):.1%} of ticks, "
             f"CoP − planned ZMP mean {1e3 * self.zmp_errors.mean():.1f} mm "
             f"p99 {1e3 * np.percentile(self.zmp_errors, 99):.1f} mm, "
@@ -77,6 +80,7 @@ def _walk(name: str, changes: dict[str, float]) -> Walk:
             break
     return Walk(
         travel=np.array(truth.com[:2]) - start,
+        yaw=float(truth.yaw),
         fell_at=fell_at,
         margins=np.array(margins),
         zmp_errors=np.array(zmp_errors),
@@ -96,8 +100,14 @@ def _assert_walked(walk: Walk, aim: tuple[float, float]) -> None:
     """No fall, ≥ 90 % of the aim's distance along it, CoP ≥ 5 mm inside on ≥ 99 % of the
     ticks, the CoP near the re-anchored plan's ZMP, the CoM estimate within 5 cm."""
     aim_xy = np.array(aim)
-    assert walk.fell_at is None, walk.summary()
     assert np.dot(walk.travel, aim_xy) / np.dot(aim_xy, aim_xy) >= 0.9, walk.summary()
+    _assert_balanced(walk)
+
+
+def _assert_balanced(walk: Walk) -> None:
+    """No fall, CoP ≥ 5 mm inside on ≥ 99 % of the ticks, the CoP near the re-anchored
+    plan's ZMP, the CoM estimate within 5 cm."""
+    assert walk.fell_at is None, walk.summary()
     assert np.mean(walk.margins >= 0.005) >= 0.99, walk.summary()
     assert walk.zmp_errors.mean() <= ZMP_MEAN_BOUND, walk.summary()
     assert np.percentile(walk.zmp_errors, 99) <= ZMP_P99_BOUND, walk.summary()
@@ -127,3 +137,13 @@ def test_the_g1_walks_2_m_forward_with_the_cop_5_mm_inside_its_feet_on_99_percen
 )
 def test_the_g1_walks_backward_and_sideways_with_its_cop_inside_its_feet(name, aim):
     _assert_walked(_walk(name, {}), aim)
+
+
+@pytest.mark.parametrize(
+    ("name", "aim"), [("g1_walk_turn_left", 90.0), ("g1_walk_turn_right", -90.0)]
+)
+def test_the_g1_turns_90_degrees_in_place_with_its_cop_inside_its_feet(name, aim):
+    walk = _walk(name, {})
+    assert abs(np.degrees(walk.yaw) - aim) <= 10.0, walk.summary()
+    assert np.linalg.norm(walk.travel) <= 0.1, walk.summary()
+    _assert_balanced(walk)

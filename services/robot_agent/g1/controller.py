@@ -166,8 +166,12 @@ class WalkController:
 
     def _feet_targets(self, t: float) -> dict[str, pin.SE3]:
         feet = self.plan.feet_at(t)
+        self.ik.set_heading(0.5 * (feet.yaw["left"] + feet.yaw["right"]))
         return {
-            s: pin.SE3(np.eye(3), np.array([*feet.xy[s], self.feet0[s][2] + feet.lift[s]]))
+            s: pin.SE3(
+                pin.utils.rpyToMatrix(0.0, 0.0, feet.yaw[s]),
+                np.array([*feet.xy[s], self.feet0[s][2] + feet.lift[s]]),
+            )
             for s in SIDES
         }
 

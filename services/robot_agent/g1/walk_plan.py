@@ -24,6 +24,12 @@ SOLE_OFFSET = np.array([0.035, 0.0])
 """Sole centre ahead of the ankle-roll frame, m (common.g1.mujoco_model.FOOT_CENTRE)."""
 
 
+def _rotation(yaw: float) -> Array:
+    """The 2-D rotation by ``yaw`` (rad)."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([[c, -s], [s, c]])
+
+
 def _other(side: str) -> str:
     return "right" if side == "left" else "left"
 
@@ -38,6 +44,10 @@ class Swing:
     t_land: float
     start: Array
     end: Array
+    yaw_start: float = 0.0
+    """The foot's yaw at the lift, rad (world, about +z)."""
+    yaw_end: float = 0.0
+    """The foot's yaw at the landing, rad."""
 
 
 @dataclass(frozen=True)
@@ -48,6 +58,8 @@ class FeetReference:
     """Ankle-roll frame x, y per side, m, world."""
     lift: dict[str, float]
     """Height above its floor pose per side, m."""
+    yaw: dict[str, float]
+    """Yaw per side, rad (world, about +z)."""
     stance: frozenset[str]
     """The feet on the floor."""
 
@@ -64,18 +76,25 @@ class WalkPlan:
         self.cfg = cfg
         self.start_feet = {s: np.array(feet[s], dtype=float) for s in SIDES}
         pos = {s: self.start_feet[s].copy() for s in SIDES}
+        yaw = dict.fromkeys(SIDES, 0.0)
         step = np.array([cfg.step_length, cfg.step_lateral])
         swings: list[Swing] = []
         t = cfg.start_s
-        side = "left" if cfg.step_lateral > 0.0 else "right"
+        leads_left = cfg.step_lateral > 0.0 or cfg.turn_step > 0.0
+        side = "left" if leads_left else "right"
         for i in range(cfg.steps):
-            ahead = 0.5 * step if i == 0 else step
+            share = 0.5 if i == 0 else 1.0
             if i == cfg.steps - 1:
-                ahead = np.zeros(2)  # the last step brings the feet together
-            stance = pos[_other(side)]
-            end = stance + (self.start_feet[side] - self.start_feet[_other(side)]) + ahead
-            swings.append(Swing(side, t, t + cfg.single_support_s, pos[side].copy(), end))
-            pos[side] = end
+                share = 0.0  # the last step brings the feet together
+            heading = yaw[_other(side)] + share * cfg.turn_step
+            offset = self.start_feet[side] - self.start_feet[_other(side)] + share * step
+            end = pos[_other(side)] + _rotation(heading) @ offset
+            if i == cfg.steps - 1:
+                heading = yaw[_other(side)]
+            swings.append(
+                Swing(side, t, t + cfg.single_support_s, pos[side].copy(), end, yaw[side], heading)
+            )
+            pos[side], yaw[side] = end, heading
             t += cfg.single_support_s + cfg.double_support_s
             side = _other(side)
         self.swings = swings
@@ -101,19 +120,22 @@ class WalkPlan:
         a sin² arch of ``swing_height``."""
         xy = {s: self.start_feet[s].copy() for s in SIDES}
         lift = dict.fromkeys(SIDES, 0.0)
+        yaw = dict.fromkeys(SIDES, 0.0)
         stance = set(SIDES)
         for sw in self.swings:
             if t >= sw.t_land:
                 xy[sw.side] = sw.end.copy()
+                yaw[sw.side] = sw.yaw_end
             elif t >= sw.t_lift:
                 u = (t - sw.t_lift) / (sw.t_land - sw.t_lift)
                 smooth = u * u * u * (10.0 - 15.0 * u + 6.0 * u * u)
                 xy[sw.side] = sw.start + (sw.end - sw.start) * smooth
+                yaw[sw.side] = sw.yaw_start + (sw.yaw_end - sw.yaw_start) * smooth
                 lift[sw.side] = self.cfg.swing_height * math.sin(math.pi * u) ** 2
                 stance.discard(sw.side)
             else:
                 break
-        return FeetReference(xy=xy, lift=lift, stance=frozenset(stance))
+        return FeetReference(xy=xy, lift=lift, yaw=yaw, stance=frozenset(stance))
 
     def zmp_at(self, t: float) -> Array:
         """The ZMP reference at ``t`` (x, y, m, world): on the stance sole's centre in single
@@ -122,7 +144,7 @@ class WalkPlan:
         0.8 s of the start, from between the feet to the first stance foot; over 0.4 s after
         the last step, back between the feet)."""
         feet = self.feet_at(t)
-        sole = {s: feet.xy[s] + SOLE_OFFSET for s in SIDES}
+        sole = {s: feet.xy[s] + _rotation(feet.yaw[s]) @ SOLE_OFFSET for s in SIDES}
         if len(feet.stance) == 1:
             return sole[next(iter(feet.stance))]
         middle = 0.5 * (sole["left"] + sole["right"])

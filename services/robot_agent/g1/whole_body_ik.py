@@ -53,6 +53,12 @@ class WholeBodyIK:
         """The desired configuration now."""
         return self.config.q
 
+    def set_heading(self, yaw: float) -> None:
+        """Keep the pelvis and the torso upright at ``yaw`` (rad, world, about +z)."""
+        heading = pin.SE3(pin.utils.rpyToMatrix(0.0, 0.0, yaw), np.zeros(3))
+        self.pelvis.set_target(heading)
+        self.torso.set_target(heading)
+
     def translate(self, offset: Array) -> None:
         """Move the desired configuration's base by ``offset`` (x, y, m, world); the joints
         stay."""
