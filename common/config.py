@@ -340,7 +340,7 @@ class RobotConfig(Section, kw_only=True):
 
 class G1WalkConfig(Section, kw_only=True):
     """The G1's walking controller (services/robot_agent/g1): a straight walk, forward,
-    backward or sideways."""
+    backward or sideways, or a turn in place."""
 
     steps: int = 22
     """Footsteps; the first is half a step, the last brings the feet together."""

@@ -1,7 +1,7 @@
-"""The G1 walks forward, backward and sideways on its own controller (ZMP preview re-anchored
-on the footholds as they land, pink whole-body IK, inverse-dynamics feed-forward, DCM ankle
-stabilizer, leg-kinematics + IMU state), docs/g1.md. The forward walks are 20-28 s of sim
-time (about 15 s of wall time each), the others 13-17 s."""
+"""The G1 walks forward, backward and sideways and turns in place on its own controller (ZMP
+preview re-anchored on the footholds as they land, pink whole-body IK, inverse-dynamics
+feed-forward, DCM ankle stabilizer, leg-kinematics + IMU state), docs/g1.md. The forward
+walks are 20-28 s of sim time, the others 10-17 s; about 85 s of wall time in all."""
 
 from __future__ import annotations
 

@@ -1,7 +1,7 @@
 """The G1's walking controller: plan, preview, IK, feed-forward, estimation, stabilizer.
 
 Made at the first tick from the robot's own readings (IMU, encoders) and where it believes
-it starts (x, y, m, world; heading 0: the walk goes along +x). The whole walk is planned
+it starts (x, y, m, world; heading 0: the plan's x is the start's +x). The whole walk is planned
 then (``g1_walk`` section): footholds, ZMP reference and, by the ZMP preview, the CoM. Each
 tick :meth:`WalkController.step` turns the readings into the 29 servo targets (rad) and
 feed-forward torques (N·m) of ``common.g1.posture.joint_names`` order.

@@ -1,9 +1,10 @@
-"""A straight walk: footholds, swing trajectories and the ZMP reference, in the world frame.
+"""A walk: footholds, swing trajectories and the ZMP reference, in the world frame.
 
 The feet are named by their ankle-roll frame: a foothold is that frame's x, y (m, world) on
 the floor; the sole's centre, where the ZMP reference sits in single support, is
-``SOLE_OFFSET`` ahead of it. The walk is straight, each foothold ``(step_length,
-step_lateral)`` beyond the other foot's (heading 0, the start's; turning is not planned yet).
+``SOLE_OFFSET`` ahead of it along the foot's yaw. Each foothold is ``(step_length,
+step_lateral)`` beyond the standing foot's along that foot's yaw and turned ``turn_step``
+from it (the start's heading is 0): straight walks in any direction, or turns in place.
 Footholds are re-anchored as they land (:meth:`WalkPlan.shift`). Times in s from the start
 of the walk.
 """
