@@ -26,7 +26,9 @@ from services.launcher.link_relay import Delay, Relay
 MESSAGE = b"x" * 64
 
 
-def _echo_server() -> socket.socket:
+def echo_server() -> socket.socket:
+    """A TCP echo server on 127.0.0.1 (one connection at a time, until EOF), no Nagle delay;
+    close it to stop."""
     server = socket.create_server(("127.0.0.1", 0))
 
     def serve() -> None:
@@ -78,7 +80,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--quick", action="store_true", help="200 round trips")
     args = parser.parse_args(argv)
     n = 200 if args.quick else args.round_trips
-    server = _echo_server()
+    server = echo_server()
     echo = server.getsockname()[:2]
     direct = round_trips(echo, n)
     delay = Delay(args.delay_ms / 1e3, args.jitter_ms / 1e3)

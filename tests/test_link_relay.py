@@ -12,25 +12,14 @@ from collections.abc import Iterator
 
 import pytest
 
+from benchmarks.bench_link import echo_server
 from services.launcher.link_relay import Delay, Relay
 
 
 @pytest.fixture
 def echo() -> Iterator[tuple[str, int]]:
     """A TCP echo server on 127.0.0.1 (one connection at a time, until EOF)."""
-    server = socket.create_server(("127.0.0.1", 0))
-
-    def serve() -> None:
-        while True:
-            try:
-                conn, _ = server.accept()
-            except OSError:
-                return
-            with conn:
-                while data := conn.recv(65536):
-                    conn.sendall(data)
-
-    threading.Thread(target=serve, daemon=True).start()
+    server = echo_server()
     yield server.getsockname()[:2]
     server.close()
 
