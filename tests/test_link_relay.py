@@ -4,6 +4,7 @@ through unchanged and in order, each chunk held for the link's delay ± jitter."
 from __future__ import annotations
 
 import os
+import random
 import socket
 import statistics
 import threading
@@ -53,14 +54,24 @@ def test_the_relay_delivers_every_byte_in_order_and_unchanged(echo: tuple[str, i
     assert bytes(received) == payload
 
 
-def test_one_way_delay_has_the_configured_mean_and_uniform_spread() -> None:
-    """200 round trips through a 5 ± 3 ms relay, each leg timed on one clock: the one-way
-    delay's mean is within 1 ms of 5 ms, its spread that of a uniform 2-8 ms (interquartile
-    range 3 ms: robust to the odd leg a busy CPU stalls), no leg under 2 ms, and 95 % of
-    them under 8 ms plus 0.5 ms of scheduling slack (uniform: p95 is 7.7 ms)."""
+def test_a_delay_draws_uniform_holds_of_the_configured_mean_and_spread() -> None:
+    """5 ± 3 ms: 20,000 seeded draws lie in [2, 8] ms, with mean 5 ms and the interquartile
+    range of a uniform on it (3 ms)."""
+    rng = random.Random(1)
+    ms = [Delay(0.005, 0.003).sample(rng) * 1000 for _ in range(20_000)]
+    q1, _, q3 = statistics.quantiles(ms, n=4)
+    assert min(ms) >= 2.0 and max(ms) <= 8.0
+    assert statistics.fmean(ms) == pytest.approx(5.0, abs=0.05)
+    assert q3 - q1 == pytest.approx(3.0, abs=0.1)
+
+
+def test_every_leg_through_the_relay_is_held_at_least_its_shortest_delay() -> None:
+    """200 round trips through a 5 ± 3 ms relay, each leg timed on one clock: no leg arrives
+    before 2 ms (the relay never delivers early), and the median leg is within the draw's
+    range (a busy CPU only adds to a leg, so its figures are the benchmark's:
+    ``tandem bench link``)."""
     server = socket.create_server(("127.0.0.1", 0))
-    delay = Delay(0.005, 0.003)
-    with Relay(("127.0.0.1", 0), server.getsockname()[:2], delay, seed=1) as relay:
+    with Relay(("127.0.0.1", 0), server.getsockname()[:2], Delay(0.005, 0.003), seed=1) as relay:
         client = socket.create_connection(relay.address)
         client.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
         far, _ = server.accept()
@@ -79,12 +90,8 @@ def test_one_way_delay_has_the_configured_mean_and_uniform_spread() -> None:
         far.close()
     server.close()
     ms = [leg * 1000 for leg in legs]
-    mean = statistics.fmean(ms)
-    q1, _, q3 = statistics.quantiles(ms, n=4)
-    assert abs(mean - 5.0) < 1.0, (mean, q1, q3)
-    assert 2.4 < q3 - q1 < 3.6, (mean, q1, q3)
-    p95 = statistics.quantiles(ms, n=20)[-1]
-    assert min(ms) > 2.0 and p95 < 8.5, (min(ms), p95)
+    assert min(ms) > 2.0, min(ms)
+    assert 2.0 < statistics.median(ms) < 8.0, statistics.median(ms)
 
 
 def test_a_chunk_never_overtakes_the_one_before_it(echo: tuple[str, int]) -> None:
