@@ -123,7 +123,8 @@ class MpcConfig(Section, kw_only=True):
     """Lateral part of the separation offset δ (m) below which the steps are not moved
     aside. Not in the paper, whose FSM acts along the carrying axis only: a slip across the
     axis turns the table, and only the feet stepping aside turn it back (each robot half of
-    δ's lateral part, through ``ComCmd.step_aside``)."""
+    δ's lateral part, through ``ComCmd.step_offset``). Along the axis δ is stepped back
+    whole, with no deadband (services/central_mpc/separation.py::step_offsets)."""
 
 
 class GaitConfig(Section, kw_only=True):
@@ -218,11 +219,12 @@ class FsmConfig(Section, kw_only=True):
     service that (re)joins mid-run)."""
     correction_step_max: float = 0.02
     """The most one step moves to close an error its nominal displacement cannot scale, m:
-    across the carrying axis toward the MPC's ``step_aside`` offset (see
-    :attr:`MpcConfig.step_aside_deadband`), and along it in a settling step."""
+    toward the MPC's ``ComCmd.step_offset`` (across the carrying axis in every FSM state,
+    along it in state 1; see :attr:`MpcConfig.step_aside_deadband`), and along the axis in a
+    settling step."""
     settle_rounds_max: int = 3
     """Settling rounds a plan may end with (0: none), each the pair stepping once in place
-    with each foot to close the RP_err (state ≠ 1) or the ``step_aside`` offset that the
+    with each foot to close the RP_err (state ≠ 1) or the ``step_offset`` that the
     plan's end cut short: a standing pair takes no steps for the FSM to modify. Not in the
     paper, whose walks end in sync."""
 

@@ -206,8 +206,8 @@ class Sensors(Message, kw_only=True):
     rest_delta_xc: Float | None = None
     """``ComCmd.rest_delta_xc`` of the last ``com_cmd`` the base took, m (what the robot's
     controller received from the central MPC); None before the first one."""
-    step_aside: Vec2 | None = None
-    """``ComCmd.step_aside`` of the last ``com_cmd`` the base took, m, world axes; None
+    step_offset: Vec2 | None = None
+    """``ComCmd.step_offset`` of the last ``com_cmd`` the base took, m, world axes; None
     before the first one."""
 
 
@@ -364,10 +364,11 @@ class ComCmd(Message, kw_only=True):
     """Δx_c* the MPC plans for the pair at rest with the mass its model carries, m (eqs.
     10-14 at rest, clipped by eq. 20): the separation beyond L the agents' RP_err is
     measured against."""
-    step_aside: Vec2 | None = None
-    """Offset across the carrying axis the MPC asks this robot's coming steps to take, m,
-    world axes: half the lateral part of the separation offset δ, which undoes a slip
-    across the axis (services/central_mpc/separation.py)."""
+    step_offset: Vec2 | None = None
+    """Offset the MPC asks this robot's coming steps to take, m, world axes: half the
+    separation offset δ (robot 1 −δ/2, robot 2 +δ/2; across the carrying axis only beyond
+    ``mpc.step_aside_deadband``), which puts both robots' feet back where the plan has
+    them relative to each other after a slip (services/central_mpc/separation.py)."""
 
 
 class MpcPlan(Message, kw_only=True):

@@ -155,21 +155,21 @@ def test_without_an_error_the_fsm_state_alone_does_not_modify_steps():
     assert not s.modified
 
 
-def _run_aside(sched, t_end, aside):
+def _run_toward(sched, t_end, offset):
     t, k = 0.0, 0
     while t <= t_end + 1e-9:
-        sched.advance(t, 1, 0.0, aside)
+        sched.advance(t, 1, 0.0, offset)
         k += 1
         t = k * DT
     return sched
 
 
-def test_steps_move_aside_toward_the_mpcs_offset_at_most_correction_step_max_each():
+def test_steps_move_toward_the_mpcs_offset_at_most_correction_step_max_each():
     """A 3 cm offset across the axis asked of robot 2: its next steps move 2 cm, then the
     last 1 cm, and every later step keeps the 3 cm; nothing moves along the axis."""
     s = FootstepSchedule(2, CFG, DT)
     s.load(nominal(robot=2), stamp=0.0)
-    _run_aside(s, CFG.start_delay + 3.5 * STEP, (0.0, 0.03))
+    _run_toward(s, CFG.start_delay + 3.5 * STEP, (0.0, 0.03))
     landed = [st.xy[1] - st.nominal.y for st in s._steps[: s.locked_count]]
     assert landed == pytest.approx([0.0, CFG.correction_step_max, 0.03, 0.03])
     assert all(
@@ -179,12 +179,34 @@ def test_steps_move_aside_toward_the_mpcs_offset_at_most_correction_step_max_eac
     assert all(st.xy[0] == pytest.approx(st.nominal.x) for st in s._steps)
 
 
-@pytest.mark.parametrize("aside", [None, (0.0, 0.0)])
-def test_no_step_aside_leaves_the_plan_as_it_is(aside):
+@pytest.mark.parametrize("offset", [None, (0.0, 0.0)])
+def test_no_step_offset_leaves_the_plan_as_it_is(offset):
     s = FootstepSchedule(1, CFG, DT)
     s.load(nominal(), stamp=0.0)
-    _run_aside(s, CFG.start_delay + 4.5 * STEP, aside)
+    _run_toward(s, CFG.start_delay + 4.5 * STEP, offset)
     assert not s.modified
+
+
+def test_back_in_state_1_the_steps_go_to_the_mpcs_offset_not_where_the_fsm_left_them():
+    """Robot 2 lengthens two steps in state 2 (RP_err −4 cm, so the bound does not cut
+    them), then in state 1 its steps go to the MPC's along-axis offset of 1.5 cm, at most
+    ``fsm.correction_step_max`` per step: the FSM's modifications speed the pair back in sync,
+    the feet end where δ puts the real separation."""
+    s = FootstepSchedule(2, CFG, DT)  # robot 2 leads: the pair walks +θ, +x here
+    s.load(nominal(robot=2), stamp=0.0)
+    target = (0.015, 0.0)  # +x moves robot 2 away from robot 1
+    t, k = 0.0, 0
+    while t <= CFG.start_delay + 2.5 * STEP + 1e-9:
+        s.advance(t, 2, -0.04, target)
+        k, t = k + 1, (k + 1) * DT
+    fsm_offset = s._offset.copy()
+    assert fsm_offset == pytest.approx([2 * (CFG.step_scale_fast - 1) * LEN, 0.0], abs=1e-9)
+    while t <= CFG.start_delay + 6.5 * STEP + 1e-9:
+        s.advance(t, 1, 0.0, target)
+        k, t = k + 1, (k + 1) * DT
+    assert s._offset == pytest.approx(target, abs=1e-12)
+    assert all(f.x - n.x == pytest.approx(target[0]) for f, n in zip(
+        s.footsteps()[-2:], nominal(2)[-2:], strict=True))  # fmt: skip
 
 
 def _plan_end(n=8):

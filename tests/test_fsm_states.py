@@ -36,11 +36,7 @@ ROUTES = {
     "turn": ((1.0, 1.2, 0.0), (3.6, 3.6, math.pi / 2)),
     "half_turn": ((1.2, 3.0, 0.0), (3.8, 3.0, math.pi)),
 }
-KNOWN_DRIFT = {
-    ("half_turn", 2): "issue 17: the FSM closes RP_err with as much footstep offset, but at "
-    "rest the torsos part 1/(1 − a1 − a2) ≈ 2.8 times as far as the feet (eqs. 8-9): the "
-    "1.8 cm slip takes 2.1 cm of offset, and RP_err creeps to ε3 (state 4 for 0.4 s)",
-}
+KNOWN_DRIFT: dict[tuple[str, int], str] = {}
 """Cases that fail today, each with why (strict: one that passes fails, so it is noticed)."""
 SLIPS = {2: -0.018, 3: -0.03, 4: 0.018, 5: 0.03}
 """Along-axis slip of robot 2 (m; − toward robot 1) that forces each state."""

@@ -120,13 +120,33 @@ def test_a_slip_across_the_axis_asks_each_robot_to_step_half_of_it_back() -> Non
             com1, com2, _feet(0.0), _feet(L), 0.3, k * T, object_poses=_object_poses_2d((L, 0.03))
         )
     assert out is not None
-    aside = [c.step_aside for c in out.commands]
+    aside = [c.step_offset for c in out.commands]
     theta = np.arctan2(0.03, L)  # the real line, across which the steps move
-    across = 0.015 * np.array([-np.sin(theta), np.cos(theta)])
-    assert aside[0] == pytest.approx(across, abs=2e-4)
-    assert aside[1] == pytest.approx(-across, abs=2e-4)
+    normal = np.array([-np.sin(theta), np.cos(theta)])
+    assert aside[0] @ normal == pytest.approx(0.015, abs=2e-4)
+    assert aside[1] @ normal == pytest.approx(-0.015, abs=2e-4)
     assert out.commands[0].yaw == pytest.approx(theta, abs=1e-3)
-    assert out.commands[0].to_message(_header()).step_aside == pytest.approx(aside[0].tolist())
+    assert out.commands[0].to_message(_header()).step_offset == pytest.approx(aside[0].tolist())
+
+
+def test_a_slip_along_the_axis_asks_each_robot_to_step_half_of_delta_back() -> None:
+    """Robot 2 slipped 3 cm toward robot 1: each robot is asked to step half of δ's part
+    along the axis away from its partner (robot 1 −δ/2, robot 2 +δ/2), however small, so
+    the real feet part by what the slip closed (docs/architecture.md, "Slips, loads and
+    the separation")."""
+    mpc = CentralMpc(SCENARIO.model, SCENARIO.mpc, SCENARIO.gait)
+    com1, com2 = np.array([0.0, 0.0, 0.0]), np.array([L, 0.0, np.pi])
+    T = SCENARIO.model.T
+    for k in range(round(10 * SCENARIO.mpc.separation_time_constant / T)):
+        out = mpc.step(
+            com1, com2, _feet(0.0), _feet(L), 0.3, k * T, object_poses=_object_poses(L - 0.03)
+        )
+    delta = mpc.separation.delta
+    assert delta[0] > 0.01  # the state's separation exceeds the real one (open loop: less the
+    # separation the state planned meanwhile, which these fixed odometry readings do not follow)
+    offsets = [c.step_offset for c in out.commands]
+    assert offsets[0] == pytest.approx([-0.5 * delta[0], 0.0], abs=1e-9)
+    assert offsets[1] == pytest.approx([0.5 * delta[0], 0.0], abs=1e-9)
 
 
 def test_a_lateral_offset_within_the_deadband_moves_no_step() -> None:
@@ -138,7 +158,9 @@ def test_a_lateral_offset_within_the_deadband_moves_no_step() -> None:
         out = mpc.step(
             com1, com2, _feet(0.0), _feet(L), 0.3, k * T, object_poses=_object_poses_2d((L, small))
         )
-    assert all(not np.any(c.step_aside) for c in out.commands)
+    theta = out.commands[0].yaw  # the carrying axis the MPC solved in
+    normal = np.array([-np.sin(theta), np.cos(theta)])
+    assert all(c.step_offset @ normal == pytest.approx(0.0, abs=1e-12) for c in out.commands)
 
 
 def _header():

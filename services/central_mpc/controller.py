@@ -49,7 +49,7 @@ from services.central_mpc.qp import MpcSolveError
 from services.central_mpc.separation import (
     SeparationOffset,
     measured_separation,
-    steps_aside,
+    step_offsets,
 )
 from services.central_mpc.stop import stop_step
 from services.central_mpc.zmp_reference import (
@@ -100,8 +100,8 @@ class CentralMpc:
         """(model mass kg, its Δx_c* m), the cache of :attr:`rest_delta_xc`."""
         self.separation = SeparationOffset(mpc_cfg, model_cfg.T)
         """δ: the pair's separation in the state against the one through the table."""
-        self._aside: tuple[Array, Array] = (np.zeros(2), np.zeros(2))
-        """Each robot's ``step_aside`` of the last solve, m, world."""
+        self._step_offsets: tuple[Array, Array] = (np.zeros(2), np.zeros(2))
+        """Each robot's ``step_offset`` of the last solve, m, world."""
 
     def take_state(self, other: CentralMpc) -> None:
         """Continue from ``other``'s state (a controller rebuilt for new parameters): its
@@ -111,7 +111,7 @@ class CentralMpc:
         self._state = other._state
         self._bias = other._bias
         self.separation.delta = other.separation.delta
-        self._aside = other._aside
+        self._step_offsets = other._step_offsets
         self.offsets = other.offsets
         self.detected_errors = other.detected_errors
 
@@ -232,7 +232,7 @@ class CentralMpc:
         delta = to_axis_frame(self.separation.delta, theta)
         shift = np.array([0.5 * delta, -0.5 * delta])
         P = P + shift
-        self._aside = steps_aside(delta[1], theta, self.cfg.step_aside_deadband)
+        self._step_offsets = step_offsets(delta, theta, self.cfg.step_aside_deadband)
         x_sag = np.array([P[0, 0], V[0, 0], Acc[0, 0], P[1, 0], V[1, 0], Acc[1, 0]])
         x_lat = np.array([P[0, 1], V[0, 1], Acc[0, 1], P[1, 1], V[1, 1], Acc[1, 1]])
 
@@ -290,7 +290,7 @@ class CentralMpc:
                     com_acc=acc,
                     yaw=yaws[i],
                     rest_delta_xc=self.rest_delta_xc,
-                    step_aside=self._aside[i],
+                    step_offset=self._step_offsets[i],
                 )
             )
         status = (
@@ -392,7 +392,7 @@ class CentralMpc:
                 yaw=yaws[i],
                 safe_stop=safe_stop,
                 rest_delta_xc=self.rest_delta_xc,
-                step_aside=self._aside[i],
+                step_offset=self._step_offsets[i],
             )
             for i, (pos, vel, acc) in enumerate(held)
         )

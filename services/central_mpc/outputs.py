@@ -30,8 +30,9 @@ class ComCommand:
     safe_stop: bool = False
     rest_delta_xc: float | None = None
     """Δx_c* of the MPC's model at this command, m (:attr:`CentralMpc.rest_delta_xc`)."""
-    step_aside: Array | None = None
-    """x, y offset across the carrying axis for this robot's coming steps, m, world."""
+    step_offset: Array | None = None
+    """x, y offset of this robot's coming steps that undoes the separation offset δ, m,
+    world (:func:`~services.central_mpc.separation.step_offsets`)."""
 
     def to_message(self, header: msg.Header) -> msg.ComCmd:
         return msg.ComCmd(
@@ -43,7 +44,7 @@ class ComCommand:
             yaw=self.yaw,
             safe_stop=self.safe_stop,
             rest_delta_xc=self.rest_delta_xc,
-            step_aside=None if self.step_aside is None else self.step_aside.tolist(),
+            step_offset=None if self.step_offset is None else self.step_offset.tolist(),
         )
 
 

@@ -10,9 +10,9 @@ sees it. The torsos' relative position measured through the table by closed-loop
 measured through the table), m, in world axes: an offset between two robots' own frames is
 a world vector (a slip's), which stays put while the pair turns. δ follows the measurement
 through a low-pass of time constant ``mpc.separation_time_constant``, a slip included:
-the synchronization FSM (Fig. 7) closes a slip's gap with its steps within a few of them,
-while an MPC that took the whole stretch of the arms into its model at once would lean
-the pair back against it and open the gap further first.
+the synchronization FSM (Fig. 7) and the steps toward :func:`step_offsets` close a slip's
+gap within a few steps, while an MPC that took the whole stretch of the arms into its
+model at once would lean the pair back against it and open the gap further first.
 
 The coupled model (eqs. 8-14) and the Δx_c bounds (eq. 20) are about the real arms between
 the real torsos, so :class:`~services.central_mpc.controller.CentralMpc` solves with each
@@ -62,12 +62,25 @@ def measured_separation(object_poses: tuple[Pose2, Pose2], yaw1: float) -> Array
     return np.array([c * rx - s * ry, s * rx + c * ry])
 
 
-def steps_aside(delta_lateral: float, theta: float, deadband: float) -> tuple[Array, Array]:
-    """Each robot's step offset across the carrying axis θ (rad) that undoes δ's lateral
-    part ``delta_lateral`` (m), m, world: robot 1 −δ⊥/2, robot 2 +δ⊥/2, so the real pair is
-    back on its plan's line (δ, the offset between the frames, stays, and so does the
-    offset of every later step). Neither moves within ``deadband`` (m)."""
-    if abs(delta_lateral) <= deadband:
-        return np.zeros(2), np.zeros(2)
-    across = from_axis_frame(np.array([0.0, 0.5 * delta_lateral]), theta)
-    return -across, across
+def step_offsets(delta_axis: Array, theta: float, deadband: float) -> tuple[Array, Array]:
+    """Each robot's step offset that undoes δ, m, world: robot 1 −δ/2, robot 2 +δ/2, so
+    the real feet are back where the plan has them relative to each other (δ, the offset
+    between the frames, stays, and so does the offset of every later step).
+
+    ``delta_axis`` is δ in the carrying-axis frame of θ (rad): (along, across), m.
+
+    - Along the axis: the whole of δ's part. At rest the coupled model (eqs. 8-14) puts the
+      CoMs 1/(1 − a1 − a2) times as far apart as the feet (about 2.8 with section 8.1's
+      parameters), so a slip of the feet shows in RP_err magnified, and an FSM that closed
+      RP_err with as much footstep offset would overshoot by that factor. δ measures the
+      feet's offset itself (a slip moves a robot and its feet together), so stepping it
+      back restores the rest separation exactly; no deadband, so the small slips the
+      FSM's thresholds do not see are not magnified into ones they do.
+    - Across the axis: δ's part beyond ``deadband`` (m), which turns the table against its
+      heading by about δ⊥ / L and which nothing along the axis undoes.
+    """
+    along, across = float(delta_axis[0]), float(delta_axis[1])
+    if abs(across) <= deadband:
+        across = 0.0
+    half = from_axis_frame(np.array([0.5 * along, 0.5 * across]), theta)
+    return -half, half

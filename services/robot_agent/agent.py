@@ -276,7 +276,7 @@ class RobotAgent:
             self.schedule.hold(reason)
         elif self.schedule.holding:
             self.schedule.resume()
-        self.schedule.advance(t, self.fsm.state, self._rp[0], sensors.step_aside)
+        self.schedule.advance(t, self.fsm.state, self._rp[0], sensors.step_offset)
 
         # 5. arms.
         if silent:

@@ -13,13 +13,18 @@ position is final. A step's support ends when the plan clock reaches its lift-of
 synchronization FSM (section 7): its displacement along the carrying axis from the previous
 step is scaled by :func:`services.robot_agent.fsm.step_scale`, and the change is carried
 over to every later step (a cumulative offset), since the aim is to make up the position
-error for good. Across the carrying axis, the steps move toward the offset the central MPC
-asks for (``ComCmd.step_aside``, which undoes a slip across the axis), at most
-``fsm.correction_step_max`` per step. Every modified footprint is checked with ``collides`` (the
-scenario map) and falls back to the unmodified step when it collides.
+error for good. The central MPC asks for the offset that undoes a slip (``ComCmd.step_offset``:
+half the measured separation offset δ, services/central_mpc/separation.py): in state 1 the
+steps move toward it, at most ``fsm.correction_step_max`` per step, and across the carrying
+axis in every state. So the FSM's modifications close RP_err while it is out of its
+thresholds, and once it is back the feet settle where δ says the real separation of the
+plan is, not where the FSM's steps left them: at rest the CoMs part 1/(1 − a1 − a2) times as
+far as the feet (eqs. 8-9), and RP_err, read during the steps, is no measure of the feet's
+error. Every modified footprint is checked with ``collides`` (the scenario map) and falls
+back to the unmodified step when it collides.
 
 A plan ends in settling steps when the pair is out of sync from one tick before its end on
-(the FSM not in state 1, or the ``step_aside`` offset not yet reached; a late slip shows in
+(the FSM not in state 1, or the ``step_offset`` not yet reached; a late slip shows in
 RP_err only as the arms give): the final stand lasts ``settle_lead`` longer (the MPC's
 preview horizon, so its ZMP reference sees the swings coming), then each foot steps once in
 place, moved by the same bounded corrections (:meth:`_settle`), at most
@@ -117,8 +122,9 @@ class FootstepSchedule:
     _freeze_at: float | None = None
     _rp_err: float | None = None
     """RP_err of the last :meth:`advance`, m (None: unknown)."""
-    _aside: Array = field(default_factory=lambda: np.zeros(2))
-    """The MPC's ``step_aside`` at the last :meth:`advance`, m, world."""
+    _target: Array | None = None
+    """The MPC's ``step_offset`` at the last :meth:`advance`, m, world (None: none given,
+    the FSM's offsets stay as they are)."""
     _checked_cache: dict[tuple[int, float, float], Array] = field(default_factory=dict)
     """Collision-checked positions by (step, offset): a modified plan is checked once."""
     hold_reason: str = ""
@@ -207,18 +213,18 @@ class FootstepSchedule:
         t: float,
         fsm_state: int,
         rp_err: float | None = None,
-        step_aside: Sequence[float] | None = None,
+        step_offset: Sequence[float] | None = None,
     ) -> None:
         """Move the plan clock to sim time ``t`` (s), lock landed steps, modify the next one.
 
         ``rp_err`` (m, along the carrying axis; None: unknown) bounds the modification: a
         step adds no more separation than this robot's half of the error still needs, once
         the modifications already planned but not yet walked are counted
-        (:meth:`_bounded`). ``step_aside`` (m, world; None: none) is the offset across the
-        axis the steps move toward (:meth:`_stepped_aside`).
+        (:meth:`_bounded`). ``step_offset`` (m, world; None: none) is the MPC's offset the
+        steps move toward (:meth:`_stepped_toward`).
         """
         self._rp_err = rp_err
-        self._aside = np.zeros(2) if step_aside is None else np.asarray(step_aside, dtype=float)
+        self._target = None if step_offset is None else np.asarray(step_offset, dtype=float)
         if self._t0 is None:
             self._t = t
             return
@@ -253,16 +259,17 @@ class FootstepSchedule:
             self._first_open += 1
 
     def _increment(self, k: int, fsm_state: int) -> Array:
-        """Offset change of step k, m, world: in ``fsm_state``, (scale − 1) × its displacement
-        along the carrying axis (a settling step: ``fsm.correction_step_max`` toward closing
-        RP_err); across it, :meth:`_stepped_aside`."""
+        """Offset change of step k, m, world: in state 1, toward the MPC's ``step_offset``
+        (:meth:`_stepped_toward`); in states 2-5, (scale − 1) × its displacement along the
+        carrying axis (a settling step: ``fsm.correction_step_max`` toward closing RP_err),
+        and across it toward the ``step_offset`` (:meth:`_stepped_aside`)."""
         if k == 0 or k >= len(self._steps):
             return np.zeros(2)
         cur, prev = self._steps[k].nominal, self._steps[k - 1].nominal
         axis = carrying_axis(self.robot, cur.yaw)
-        aside = self._stepped_aside(axis)
         if fsm_state == 1:
-            return aside
+            return self._stepped_toward()
+        aside = self._stepped_aside(axis)
         if self._steps[k].settling:
             direction = math.copysign(1.0, self._need_along(axis)) * self._separating(axis)
             return self._bounded(self.cfg.correction_step_max * direction, axis) + aside
@@ -294,10 +301,10 @@ class FootstepSchedule:
             return False
         if self._p < self._steps[-1].nominal.t_end - self.dt - 1e-9:
             return False
-        axis = carrying_axis(self.robot, self._steps[-1].nominal.yaw)
-        across = np.array([-axis[1], axis[0]])
-        off_aside = abs(float(np.dot(self._aside - self._offset, across)))
-        return fsm_state != 1 or off_aside > 1e-3
+        off_target = (
+            0.0 if self._target is None else float(np.linalg.norm(self._target - self._offset))
+        )
+        return fsm_state != 1 or off_target > 1e-3
 
     def _settle(self) -> None:
         """Stand ``settle_lead`` longer, then step each foot once in place: the foot that
@@ -318,11 +325,24 @@ class FootstepSchedule:
         self._checked_cache.clear()  # keyed by the nominal steps' ids, two of which changed
         self._settled += 1
 
+    def _stepped_toward(self) -> Array:
+        """The move toward the MPC's ``step_offset`` from the locked steps' offset, at most
+        ``fsm.correction_step_max`` long, m, world (none without one)."""
+        if self._target is None:
+            return np.zeros(2)
+        need = self._target - self._offset
+        length = float(np.linalg.norm(need))
+        cap = self.cfg.correction_step_max
+        return need if length <= cap else need * (cap / length)
+
     def _stepped_aside(self, axis: Array) -> Array:
-        """The move across ``axis`` toward the MPC's ``step_aside``, from the locked steps'
-        offset, at most ``fsm.correction_step_max``, m, world."""
+        """The part across ``axis`` of the move toward the MPC's ``step_offset``, from the
+        locked steps' offset, at most ``fsm.correction_step_max``, m, world (none without
+        one)."""
+        if self._target is None:
+            return np.zeros(2)
         across = np.array([-axis[1], axis[0]])
-        need = float(np.dot(self._aside - self._offset, across))
+        need = float(np.dot(self._target - self._offset, across))
         cap = self.cfg.correction_step_max
         return float(np.clip(need, -cap, cap)) * across
 

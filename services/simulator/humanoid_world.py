@@ -237,7 +237,7 @@ class HumanoidWorld:
             foot_forces={side: contacts.per_sole[g] for side, g in rb.soles.items()},
             com_reference=None if cmd is None else tuple(cmd.com),
             rest_delta_xc=None if cmd is None else cmd.rest_delta_xc,
-            step_aside=None if cmd is None else cmd.step_aside,
+            step_offset=None if cmd is None else cmd.step_offset,
         )
 
     def contacts(self, robot: int) -> SoleContacts:

@@ -119,7 +119,7 @@ class SensorModel:
             },
             com_reference=st.com_ref.tolist() if st.commanded else None,
             rest_delta_xc=st.rest_delta_xc,
-            step_aside=st.step_aside,
+            step_offset=st.step_offset,
         )
 
     def accumulate_drift(self, robot: int, st: RobotState) -> None:

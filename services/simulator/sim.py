@@ -152,7 +152,7 @@ class SimWorld:
             st.held = False
             st.commanded = True
             st.rest_delta_xc = cmd.rest_delta_xc
-            st.step_aside = cmd.step_aside
+            st.step_offset = cmd.step_offset
             st.com_ref = np.array(cmd.com, dtype=float)
             st.com_vel = np.array(cmd.com_vel, dtype=float)
             st.com_acc = np.array(cmd.com_acc, dtype=float)

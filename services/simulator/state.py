@@ -60,8 +60,8 @@ class RobotState:
     """A CoM command was taken since the reset: ``com_ref`` is reported in the sensors."""
     rest_delta_xc: float | None = None
     """``ComCmd.rest_delta_xc`` of the last CoM command taken, m (reported in the sensors)."""
-    step_aside: list[float] | None = None
-    """``ComCmd.step_aside`` of the last CoM command taken, m (reported in the sensors)."""
+    step_offset: list[float] | None = None
+    """``ComCmd.step_offset`` of the last CoM command taken, m (reported in the sensors)."""
 
 
 def start_state(scenario: Scenario, robot: int, lean: float) -> RobotState:
