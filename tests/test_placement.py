@@ -182,3 +182,24 @@ def test_a_links_delay_and_jitter_load_from_the_file(tmp_path: Path) -> None:
     (tmp_path / "p.toml").write_text(text + "jitter_ms = 3.0\n")
     cond = load_placement(tmp_path / "p.toml").conditions("central", "robot2")
     assert cond is not None and (cond.delay_ms, cond.jitter_ms) == (5.0, 3.0)
+
+
+@pytest.mark.parametrize(
+    ("argv", "refused"),
+    [
+        (["--placement", str(FIG2), "--port", "7500"], "--port"),
+        (["--placement", str(FIG2), "--endpoint", "tcp/127.0.0.1:7500"], "--endpoint"),
+        (["--on", "robot1"], "--on"),
+    ],
+)
+def test_up_refuses_an_option_the_placement_would_ignore(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], argv: list[str], refused: str
+) -> None:
+    """The placement says where each host listens: ``--port`` or ``--endpoint`` beside it,
+    or ``--on`` without one, is refused before anything starts, naming the option."""
+    from services.launcher.up import main
+
+    assert main([*argv, "--out", str(tmp_path / "runs")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"tandem up: {refused}:"), err
+    assert not (tmp_path / "runs").exists()

@@ -72,6 +72,9 @@ from services.launcher.restarts import is_router, policies
 from services.launcher.supervision import restart_due, stop_all
 from services.recorder.analysis import analyse
 
+DEFAULT_PORT = 7447
+"""The router's port on 127.0.0.1 without ``--port`` (:data:`common.bus.DEFAULT_ENDPOINT`)."""
+
 
 def run_log_path(out: Path) -> Path:
     """A new ``<out>/run-YYYYmmdd-HHMMSS[-n].log``, created empty (never an old run's)."""
@@ -125,7 +128,8 @@ class Deployment:
         else:
             self.secrets = local.for_run(args)
             scheme = "tls" if self.secrets else "tcp"
-            self.endpoint = args.endpoint or f"{scheme}/127.0.0.1:{args.port}"
+            port = DEFAULT_PORT if args.port is None else args.port
+            self.endpoint = args.endpoint or f"{scheme}/127.0.0.1:{port}"
         self.root = args.root or os.environ.get("TANDEM_ROOT", "tandem")
         self.env = {
             **{k: v for k, v in os.environ.items() if k != "TANDEM_SECRETS"},
@@ -389,7 +393,9 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
     parser.add_argument("--split-s", type=float, help="recorder: a new MCAP segment every S s")
     parser.add_argument("--split-mb", type=float, help="recorder: a new segment every MB MiB")
     parser.add_argument("--ros2", action="store_true", help="recorder: ROS 2 channels too")
-    parser.add_argument("--port", type=int, default=7447, help="router port on 127.0.0.1")
+    parser.add_argument(
+        "--port", type=int, help=f"router port on 127.0.0.1 (default {DEFAULT_PORT})"
+    )
     parser.add_argument("--endpoint", help="router endpoint (overrides --port)")
     parser.add_argument("--root", help="key root (default tandem)")
     parser.add_argument(
@@ -438,11 +444,30 @@ class PortInUse(RuntimeError):
     """The router's port already listens: another deployment's, most likely."""
 
 
+def conflicting_options(args: argparse.Namespace) -> str | None:
+    """Why these options cannot go together, or None: each host of a placement listens
+    where the placement says, so an endpoint or port given beside it would be ignored."""
+    if args.placement is not None:
+        for flag, value in (("--endpoint", args.endpoint), ("--port", args.port)):
+            if value is not None:
+                return (
+                    f"{flag}: a placement's hosts listen where {args.placement} says (its"
+                    f" `port`, each host's `address`); leave {flag} out"
+                )
+    elif args.on:
+        return "--on: names a host of a placement; give the placement with --placement FILE"
+    return None
+
+
 def run(args: argparse.Namespace) -> int:
     # Ctrl-C set explicitly: a script's background job (`tandem up &`) starts with SIGINT
     # ignored, and Python keeps an ignored SIGINT ignored.
     signal.signal(signal.SIGINT, signal.default_int_handler)
     signal.signal(signal.SIGTERM, lambda *_: _raise_interrupt())  # like Ctrl-C
+    refused = conflicting_options(args)
+    if refused:
+        print(f"tandem up: {refused}", file=sys.stderr)
+        return 2
     console = Console(run_log_path(args.out))
     if args.placement is None or args.on:
         return _run(args, console, None)
