@@ -64,14 +64,16 @@ class Launched:
         self.log_path = tmp / "up.log"
         self.out = tmp / "runs"
         shell = ["sh", "-c", 'trap "" INT; exec "$@"', "sh"] if sigint_ignored else []
+        # A placement says where each host's router listens (tandem up refuses --endpoint
+        # beside it): the operator's endpoint and CLI config are then in the launcher's log.
+        where = [] if "--placement" in args else ["--endpoint", self.endpoint]
         self.proc = subprocess.Popen(
             [
                 *shell,
                 sys.executable,
                 "-m",
                 "services.launcher.up",
-                "--endpoint",
-                self.endpoint,
+                *where,
                 "--root",
                 self.root,
                 "--out",
