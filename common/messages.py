@@ -209,6 +209,9 @@ class Sensors(Message, kw_only=True):
     step_offset: Vec2 | None = None
     """``ComCmd.step_offset`` of the last ``com_cmd`` the base took, m, world axes; None
     before the first one."""
+    steps_ended: bool = False
+    """The robot takes no step its agent published: its agent went silent (its liveliness
+    token gone), so it finished the step it was in and stands, until new footsteps come."""
 
 
 class RobotTruth(Message, kw_only=True):

@@ -1,5 +1,6 @@
 """RobotAgent: one tick end to end on synthetic sensors (no bus, no simulator truth)."""
 
+import msgspec
 import numpy as np
 import pytest
 
@@ -213,6 +214,39 @@ def test_a_partner_back_from_silence_without_the_plan_never_releases_the_hold(ar
     halted = walking.index(False, 50)
     assert not any(walking[halted:]), f"robot 1 walked again on tick {walking.index(True, halted)}"
     assert out1.state.reason == "partner has no plan"
+
+
+def test_an_agent_whose_robot_stopped_stepping_without_it_forgets_its_plan(arm):
+    """Agent 2 cut off from its robot from tick 50 to 90 (its sensors silent, the robot's
+    watchdog ended its steps): back, it forgets the plan its robot did not walk, holds, and
+    publishes no steps; robot 1 holds for a partner without a plan, until the next plan."""
+    _, agents, odom = make_pair(arm)
+    last: dict[int, RobotState | None] = {1: None, 2: None}
+    for tick in range(120):
+        cut = 50 <= tick < 90
+        out1 = agents[1].step(sensors(1, tick, arm, odom[1]), None if cut else last[2])
+        if not cut:
+            own = msgspec.structs.replace(sensors(2, tick, arm, odom[2]), steps_ended=tick >= 90)
+            out2 = agents[2].step(own, last[1])
+            last[2] = out2.state
+            if tick == 90:
+                assert "plan forgotten" in out2.state.reason
+        last[1] = out1.state
+    assert out2.state.plan_stamp is None and not out2.state.walking
+    assert out2.footsteps.steps == []
+    assert not out1.state.walking and out1.state.reason == "partner has no plan"
+
+
+def test_an_agent_whose_robot_walked_on_keeps_its_plan_through_a_sensor_dropout(arm):
+    """Sensors silent for 4 ticks while the robot walks the published steps: the plan goes on."""
+    _, agents, odom = make_pair(arm)
+    last: dict[int, RobotState | None] = {1: None, 2: None}
+    for tick in range(120):
+        out1 = agents[1].step(sensors(1, tick, arm, odom[1]), last[2])
+        if not 50 <= tick < 54:
+            last[2] = agents[2].step(sensors(2, tick, arm, odom[2]), last[1]).state
+        last[1] = out1.state
+    assert last[2].plan_stamp == 0.0 and last[2].walking
 
 
 def test_a_stop_reason_of_any_length_leaves_states_every_receiver_accepts(arm):

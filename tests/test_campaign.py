@@ -386,7 +386,7 @@ def test_the_ray_engine_gives_the_local_engines_rows(tmp_path) -> None:
     env = {**_env(), "RAY_AUTH_MODE": "token", "RAY_AUTH_TOKEN": secrets.token_hex(32)}
     with _ray_head(ray, port, env):
         ray_out, local_out = tmp_path / "ray-out", tmp_path / "local-out"
-        common = [str(SMOKE), "--trials", "2", "--no-plot"]
+        common = [str(SMOKE), "--trials", "4", "--no-plot"]
         cli = [sys.executable, "-m", "common.cli", "campaign", *common]
         subprocess.run(
             [*cli, "--engine", "ray", "--address", f"127.0.0.1:{port}", "--out", str(ray_out)],
@@ -395,7 +395,7 @@ def test_the_ray_engine_gives_the_local_engines_rows(tmp_path) -> None:
     assert command.main([*common, "--workers", "2", "--out", str(local_out)]) == 0
     got = (ray_out / report.TRIALS_CSV).read_text()
     assert got == (local_out / report.TRIALS_CSV).read_text()
-    assert len(report.read_rows(ray_out / report.TRIALS_CSV)) == 2
+    assert len(report.read_rows(ray_out / report.TRIALS_CSV)) == 4
 
 
 @pytest.mark.slow

@@ -177,6 +177,16 @@ def test_slip_injected_with_the_cli_mid_walk_is_recovered_and_the_goal_reached(
     recovery_s = after[left + back].header.stamp - after[left].header.stamp
     steps = recovery_s / scenario.gait.step_duration
     assert steps <= 6, f"RP_err back to state 1 after {steps:.1f} steps"
+    # The rest of issue 17's acceptance, from the recording: both FSMs in state 1 from a
+    # second after robot 1's is back on (each judges its own RP_err), the ZMP in support on
+    # every tick, no collision, the goal within 5 cm and 0.05 rad.
+    back_at = after[left + back].header.stamp
+    for robot in (1, 2):
+        late = [s.fsm_state for s in report.states[robot] if s.header.stamp > back_at + 1.0]
+        assert late and set(late) == {1}, (robot, sorted(set(late)))
+    assert report.zmp_in_support_ratio == 1.0, report.lines()
+    assert report.collision_ticks == 0, report.lines()
+    assert report.reached(0.05, 0.05), report.lines()
 
 
 def test_stop_and_resume_with_the_cli_after_a_minute_of_walking_keep_the_pair_in_sync(

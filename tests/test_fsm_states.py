@@ -4,7 +4,8 @@ back in sync and carries on (issue 17), in the composition with MuJoCo physics.
 
 A slip of robot 2 along the carrying axis changes the torsos' separation by its size; the
 FSM's thresholds (ε1 = −1, ε2 = −2.5, ε3 = 1, ε4 = 2.5 cm) pick the state: 1.8 cm toward the
-partner → state 2, 3 cm → state 3; 1.8 cm away → state 4, 3 cm → state 5.
+partner → state 2, 3 cm → state 3; 1.8 cm away → state 4, 3 cm → state 5. With lowered
+thresholds (:data:`LOWERED`, the straight route) slips of 0.8 and 1.6 cm do the same.
 
 Acceptance per case: RP_err back inside (ε1, ε3) within ``RECOVERY_STEPS`` steps of the
 slip and the FSM in state 1 from then on, the measured ZMP inside the support polygon on
@@ -36,10 +37,12 @@ ROUTES = {
     "turn": ((1.0, 1.2, 0.0), (3.6, 3.6, math.pi / 2)),
     "half_turn": ((1.2, 3.0, 0.0), (3.8, 3.0, math.pi)),
 }
-KNOWN_DRIFT: dict[tuple[str, int], str] = {}
-"""Cases that fail today, each with why (strict: one that passes fails, so it is noticed)."""
 SLIPS = {2: -0.018, 3: -0.03, 4: 0.018, 5: 0.03}
 """Along-axis slip of robot 2 (m; − toward robot 1) that forces each state."""
+LOWERED = {"eps1": -0.005, "eps2": -0.012, "eps3": 0.005, "eps4": 0.012, "hysteresis": 0.001}
+"""Thresholds at half the paper's and less (m): the FSM reacts to slips of under a cm."""
+LOWERED_SLIPS = {2: -0.008, 3: -0.016, 4: 0.008, 5: 0.016}
+"""Along-axis slip of robot 2 (m) that forces each state with :data:`LOWERED` thresholds."""
 
 
 def _scenario(route: str) -> dict:
@@ -59,12 +62,23 @@ def _scenario(route: str) -> dict:
 
 @pytest.mark.parametrize("state", sorted(SLIPS))
 @pytest.mark.parametrize("route", sorted(ROUTES))
-def test_a_slip_that_forces_a_state_is_recovered(
-    route: str, state: int, request: pytest.FixtureRequest
+def test_a_slip_that_forces_a_state_is_recovered(route: str, state: int) -> None:
+    _assert_recovered(_scenario(route), state, SLIPS[state])
+
+
+@pytest.mark.parametrize("state", sorted(LOWERED_SLIPS))
+def test_with_lowered_thresholds_a_smaller_slip_forces_a_state_and_is_recovered(
+    state: int,
 ) -> None:
-    if (route, state) in KNOWN_DRIFT:
-        request.applymarker(pytest.mark.xfail(strict=True, reason=KNOWN_DRIFT[(route, state)]))
-    s = scenario_from_dict(_scenario(route))
+    raw = _scenario("straight")
+    raw["fsm"] = LOWERED
+    _assert_recovered(raw, state, LOWERED_SLIPS[state])
+
+
+def _assert_recovered(raw: dict, state: int, slip: float) -> None:
+    """Run ``raw`` with robot 2 slipping ``slip`` (m) along the carrying axis at 40 % of the
+    plan; assert that the slip forces ``state`` and the acceptance of the module docstring."""
+    s = scenario_from_dict(raw)
     c = Composition(s)
     g = s.world.goal
     assert g is not None
@@ -74,13 +88,11 @@ def test_a_slip_that_forces_a_state_is_recovered(
     ticks = math.ceil((end + 4.0) / T)
     com_feet: list[float] = []
     states: list[tuple[int, ...]] = []
-    rp: list[float] = []
     yaw_error = 0.0
     for k in range(ticks):
         if k == slip_tick:
             theta = c.world.truth().table[2]  # along the carrying axis, robot 1 → robot 2
-            d = SLIPS[state]
-            c.world.apply(SlipCmd(robot=2, dx=d * math.cos(theta), dy=d * math.sin(theta)))
+            c.world.apply(SlipCmd(robot=2, dx=slip * math.cos(theta), dy=slip * math.sin(theta)))
         rec = c.tick()
         truth = rec.truth
         assert not truth.collision, f"collision on tick {k}"
@@ -96,7 +108,6 @@ def test_a_slip_that_forces_a_state_is_recovered(
             mean_yaw = math.atan2(np.sin(f[:, 2]).mean(), np.cos(f[:, 2]).mean())
             yaw_error = max(yaw_error, abs(wrap_angle(r.yaw - mean_yaw)))
         states.append(tuple(st.fsm_state for st in rec.states.values()))
-        rp.append(min(st.rp_error[0] for st in rec.states.values()))
     after = states[slip_tick:]
     assert any(state in f for f in after), f"the slip did not force state {state}"
     back = slip_tick + round(RECOVERY_STEPS * s.gait.step_duration / T)

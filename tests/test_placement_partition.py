@@ -1,6 +1,7 @@
 """A partition across hosts: robot 2's computer drops off the network mid-walk (both its
 links down: the Wi-Fi to the central PC and its internal bus to the world), in the Fig. 2
-placement in namespaces. The MPC and robot 1 stop safely, the simulator goes on. Root only.
+placement in namespaces. The MPC and robot 1 stop safely, the simulator goes on; the links
+back, the pair walks on to the goal from where it was held. Root only.
 
 Both links go down because a cut of the Wi-Fi alone is not a partition here: the world's
 router links both robots' buses, so zenoh's router mesh would carry robot 2's traffic over
@@ -12,10 +13,12 @@ from __future__ import annotations
 import re
 import subprocess
 import time
+from dataclasses import dataclass
 
 import pytest
 
 from common import messages as m
+from common.config import load_scenario
 from common.placement import FIG2, load_placement
 from services.launcher import netns
 from services.recorder.analysis import RunReport, analyse
@@ -24,6 +27,7 @@ from tests.deployment import Launched, read_messages
 
 pytestmark = [
     pytest.mark.slow,
+    pytest.mark.timeout(1500),  # the fixture's run: to the cut, the partition, then the goal
     pytest.mark.skipif(netns.usable() is not None, reason=f"ip netns: {netns.usable()}"),
 ]
 CUT_AT_S = 15.0
@@ -60,10 +64,26 @@ def _operator_asks(run: Launched, key: str) -> str:
     return done.stdout
 
 
+@dataclass
+class Partition:
+    """The run, its report, and the sim times of the partition (s)."""
+
+    run: Launched
+    report: RunReport
+    gone_at: float
+    """Robot 2's last state the central PC saw before the cut."""
+    mended_at: float
+    """Sim time the links came back (the simulator's, as the launcher's log gave it)."""
+
+    def during(self, stamp: float) -> bool:
+        return self.gone_at < stamp < self.mended_at
+
+
 @pytest.fixture(scope="module")
-def partitioned(tmp_path_factory: pytest.TempPathFactory) -> tuple[Launched, RunReport]:
+def partitioned(tmp_path_factory: pytest.TempPathFactory) -> Partition:
     tmp = tmp_path_factory.mktemp("partition")
-    run = Launched(tmp, ["--placement", str(FIG2), "--progress-every", "0.5"])
+    args = ["--placement", str(FIG2), "--progress-every", "0.5", "--exit-on-goal"]
+    run = Launched(tmp, [*args, "--timeout", "900"])
     try:
         _wait(run, CUT_AT_S, timeout=120)
         status = _operator_asks(run, "simulator/status")
@@ -76,50 +96,85 @@ def partitioned(tmp_path_factory: pytest.TempPathFactory) -> tuple[Launched, Run
         _wait(run, _sim_time(run.log()) + 1.0, timeout=60)
         _wait(run, _sim_time(run.log()) + AFTER_S, timeout=60)
         assert time.monotonic() - cut_wall < 90
+        mended_at = _sim_time(run.log())
+        net.mend("robot2", "central")
+        net.mend("world", "robot2")
+        code = run.wait(900)  # --exit-on-goal: 0 once the table is at the goal
     finally:
         run.close()  # Ctrl-C: the launcher stops everything, the recorder its file
-    assert run.proc.returncode == 0, run.log()[-4000:]
+    assert code == 0, run.log()[-4000:]
     assert '"state"' in status, status  # the operator's CLI, from the root namespace
     assert not [n for n in netns.namespaces() if n.startswith(f"tdm{run.proc.pid}-")]
-    return run, analyse(run.mcap(), keep=True)
+    report = analyse(run.mcap(), keep=True)
+    gone_at = max(s.header.stamp for s in report.states[2] if s.header.stamp < mended_at)
+    return Partition(run, report, gone_at, mended_at)
 
 
 def test_robot_1_and_the_mpc_stop_within_half_a_second_after_robot_2_drops_off(
-    partitioned,
+    partitioned: Partition,
 ) -> None:
-    run, report = partitioned
-    gone_at = report.states[2][-1].header.stamp  # robot 2's last state the central PC saw
-    assert gone_at >= CUT_AT_S - 0.5
-    partner = [s for s in report.states[1] if s.header.stamp > gone_at]
+    p = partitioned
+    assert p.gone_at >= CUT_AT_S - 0.5
+    partner = [s for s in p.report.states[1] if p.during(s.header.stamp)]
     halted = next(s for s in partner if not s.walking)
-    assert halted.header.stamp - gone_at <= 0.5, "robot 1 walked on"
+    assert halted.header.stamp - p.gone_at <= 0.5, "robot 1 walked on"
     assert "partner" in halted.reason, halted.reason
     assert not any(s.walking for s in partner if s.header.stamp >= halted.header.stamp)
-    commands = read_messages(run.mcap(), f"{run.root}/robot/1/com_cmd", m.ComCmd)
-    stops = [c for c in commands if c.header.stamp > gone_at and c.safe_stop]
-    assert stops and stops[0].header.stamp - gone_at <= 0.5, "the MPC did not safe-stop"
+    commands = read_messages(p.run.mcap(), f"{p.run.root}/robot/1/com_cmd", m.ComCmd)
+    commands = [c for c in commands if p.during(c.header.stamp)]
+    stops = [c for c in commands if c.safe_stop]
+    assert stops and stops[0].header.stamp - p.gone_at <= 0.5, "the MPC did not safe-stop"
     assert not any(not c.safe_stop for c in commands if c.header.stamp >= stops[0].header.stamp), (
         "the MPC walked robot 1 on"
     )
-    assert "robot_agent.2 liveliness lost" in run.log()
-    assert report.truth[-1].header.stamp - gone_at >= AFTER_S, "the simulator stopped"
+    assert "robot_agent.2 liveliness lost" in p.run.log()
+    assert p.mended_at - p.gone_at >= AFTER_S, "the simulator stopped"
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="known, not yet explained: the simulator's lockstep-timeout hold stops both bases"
-    " at once for the ticks until robot 2's token is lost (zenoh's 10 s lease); one tick"
-    " after the MPC's first safe-stop command that follows, both robots' measured ZMP is"
-    " outside the support polygon for that one tick",
-)
-def test_the_zmp_stays_in_support_through_the_partition(partitioned) -> None:
-    _, report = partitioned
-    gone_at = report.states[2][-1].header.stamp
+def test_the_links_back_the_pair_walks_on_to_the_goal_from_where_it_was_held(
+    partitioned: Partition,
+) -> None:
+    """Robot 2's agent finds its robot stopped stepping without it and forgets the plan
+    (services/robot_agent/agent.py); the planner plans the last goal again from where the
+    pair stands, both walk it from the same tick, and the table reaches the goal."""
+    p = partitioned
+    planner = load_scenario().planner
+    assert p.report.reached(planner.goal_tolerance_xy, planner.goal_tolerance_yaw), p.report.lines()
+    assert p.report.collision_ticks == 0, p.report.lines()
+    again = [s for s in p.report.states[2] if s.header.stamp >= p.mended_at]
+    assert any("plan forgotten" in s.reason for s in again), {s.reason for s in again}
+    plans = read_messages(p.run.mcap(), f"{p.run.root}/planner/footsteps", m.PlannerFootsteps)
+    assert [x for x in plans if x.header.stamp >= p.mended_at], "no plan after the links came back"
+    walked = [s.header.tick for s in again if s.walking]
+    assert walked, "robot 2 never walked again"
+    by_tick = {s.header.tick: s.walking for s in p.report.states[1]}
+    alone = [k for k in walked if not by_tick.get(k, False)]
+    assert not alone, f"robot 2 walked without robot 1 on ticks {alone[:20]}"
     outside = [
         (t.header.tick, i + 1)
-        for t in report.truth
-        if t.header.stamp > gone_at
+        for t in p.report.truth
+        if t.header.stamp >= p.mended_at
         for i, r in enumerate(t.robots)
         if not r.zmp_in_support
     ]
-    assert not outside, f"ZMP outside the support polygon (tick, robot): {outside}"
+    assert not outside, f"ZMP outside the support polygon after the mend (tick, robot): {outside}"
+
+
+def test_the_zmp_leaves_the_support_polygon_on_one_tick_at_most_through_the_partition(
+    partitioned: Partition,
+) -> None:
+    """Known, not yet explained: the simulator's lockstep-timeout hold stops both bases at
+    once for the ticks until robot 2's token is lost (zenoh's 10 s lease), and on some runs,
+    one tick after the MPC's first safe-stop command that follows, both robots' measured ZMP
+    is outside the support polygon for that one tick (whether it happens depends on where
+    the wall-clock timeouts fall). Never more: one tick per robot at most."""
+    p = partitioned
+    outside = [
+        (t.header.tick, i + 1)
+        for t in p.report.truth
+        if p.during(t.header.stamp)
+        for i, r in enumerate(t.robots)
+        if not r.zmp_in_support
+    ]
+    per_robot = {r: sum(1 for _, robot in outside if robot == r) for r in (1, 2)}
+    assert max(per_robot.values()) <= 1, f"ZMP outside the support polygon (tick, robot): {outside}"

@@ -47,3 +47,15 @@ def test_a_robot_whose_agent_is_gone_lands_its_swing_foot_and_steps_no_more():
     left, right = world.truth().robots[0].feet
     assert left[0] == steps[2].x  # landed where its step was
     assert right[0] == steps[1].x  # in support then, it never lifted for step 4
+
+
+def test_the_sensors_say_the_steps_ended_until_new_footsteps_come():
+    world = default_world()
+    poses = start_poses(world)
+    _walk(world, poses, 30)
+    assert not world.sensors(1).steps_ended
+    world.end_steps(1)
+    world.step({1: com_cmd(world, 1, *poses[1])})
+    assert world.sensors(1).steps_ended and not world.sensors(2).steps_ended
+    world.step({1: com_cmd(world, 1, *poses[1])}, footsteps={1: []})
+    assert not world.sensors(1).steps_ended

@@ -20,6 +20,15 @@ with none, or missed a plan; while walking only after ``fsm.partner_timeout_tick
 stop walking with both feet down, arms compliant, until both walk the same plan again (the
 next goal).
 
+Cut off from its own robot long enough for the robot to stop stepping (its sensors say
+``steps_ended``: the robot's watchdog finished the step it was in and took no other, as
+when this agent's computer lost the robot's bus or its router restarted): the steps this
+agent published were not walked, and the partner held on its own tick of the plan, so the
+two plan clocks no longer agree. The agent forgets its plan, as a restarted agent knows
+none: the partner holds for a partner without a plan, and the planner plans the last goal
+again from where the pair stands, which both walk from the same tick
+(services/planner/service.py).
+
 Central MPC gone (:meth:`RobotAgent.central_mpc_gone`, from its liveliness): nothing moves
 the CoMs any more while the feet would go on stepping, so the pair stops as on a user stop,
 both robots on the same tick (``RobotState.stop_requested``), and walks on when it is back.
@@ -222,6 +231,7 @@ class RobotAgent:
     def step(self, sensors: Sensors, partner: RobotState | None) -> AgentOutput:
         """One control tick (see the module docstring)."""
         t, tick = sensors.header.stamp, sensors.header.tick
+        cut_off = self._cut_off(sensors)
         self._apply_due_plan(t)
         q = self.arm.q_from_dict(sensors.joint_positions, default=self.q_ref)
         q_err = self.arm.q_from_dict(sensors.motor_position_errors)
@@ -271,7 +281,7 @@ class RobotAgent:
         wanted = self._stop_wanted or self._mpc_gone
         user_stop = self._stop_sent or (partner.stop_requested if partner is not None else "")
         other_plan = self._other_plan(partner) if partner is not None and not silent else ""
-        reason = user_stop or silent or other_plan
+        reason = cut_off or user_stop or silent or other_plan
         if reason:
             self.schedule.hold(reason)
         elif self.schedule.holding:
@@ -320,6 +330,17 @@ class RobotAgent:
         self._stop_sent = wanted
         self._plan_sent = self.plan_stamp
         return AgentOutput(state=state, footsteps=steps, arm_cmd=arm_cmd)
+
+    def _cut_off(self, sensors: Sensors) -> str:
+        """Why this agent forgets its plan on these sensors, "" if it keeps it: the robot
+        stopped stepping (``Sensors.steps_ended``) while a plan was under way (see the
+        module docstring)."""
+        if not sensors.steps_ended or self.plan_stamp is None or self.schedule.done:
+            return ""
+        self.schedule.clear()
+        self.fsm.reset()
+        self.plan_stamp = None
+        return "the robot stopped stepping without this agent: plan forgotten"
 
     def _apply_due_plan(self, t: float) -> None:
         if self.pending_plan is None:

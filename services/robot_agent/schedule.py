@@ -143,6 +143,11 @@ class FootstepSchedule:
         self._freeze_at = None if not self.hold_reason else 0.0
         self._settled = 0
 
+    def clear(self) -> None:
+        """Forget the plan: no steps, the feet stay where they are (a hold stays asked)."""
+        self.load([], 0.0)
+        self._t0 = None
+
     @property
     def start_time(self) -> float | None:
         """Sim time the first step's plan clock starts, s."""

@@ -69,6 +69,8 @@ class HumanoidRobot:
         self.servos_on = True
         self.com_cmd: ComCmd | None = None
         self.footsteps: list[Footstep] = []
+        self.steps_ended = False
+        """Since ``end_steps`` and until new footsteps (reported in the sensors)."""
         self.push = np.zeros(3)
         self.push_ticks = 0
         self.dropout_ticks = 0

@@ -139,6 +139,7 @@ class HumanoidWorld:
                 rb.targets[_JOINT_INDEX[name]] = value
         for robot, steps in footsteps.items():
             self._robots[robot].footsteps = list(steps)
+            self._robots[robot].steps_ended = False
         self._advance()
 
     def command_joints(self, robot: int, targets: Array, torques: Array | None = None) -> None:
@@ -179,7 +180,9 @@ class HumanoidWorld:
 
     def end_steps(self, robot: int) -> None:
         """Robot ``robot`` drops its footsteps (its agent is gone)."""
-        self._robot(robot).footsteps = []
+        rb = self._robot(robot)
+        rb.footsteps = []
+        rb.steps_ended = True
 
     def apply(self, fault: object) -> None:
         """Inject a fault: reset, a push on the pelvis, a sensor dropout.
@@ -238,6 +241,7 @@ class HumanoidWorld:
             com_reference=None if cmd is None else tuple(cmd.com),
             rest_delta_xc=None if cmd is None else cmd.rest_delta_xc,
             step_offset=None if cmd is None else cmd.step_offset,
+            steps_ended=rb.steps_ended,
         )
 
     def contacts(self, robot: int) -> SoleContacts:

@@ -120,6 +120,7 @@ class SensorModel:
             com_reference=st.com_ref.tolist() if st.commanded else None,
             rest_delta_xc=st.rest_delta_xc,
             step_offset=st.step_offset,
+            steps_ended=st.steps_ended,
         )
 
     def accumulate_drift(self, robot: int, st: RobotState) -> None:

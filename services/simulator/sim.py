@@ -165,6 +165,7 @@ class SimWorld:
             # empty one, a restarted agent's) starts from the feet as they are.
             st.rest = feet_in_own_frame(st)
             st.steps = split_by_side(list(steps))
+            st.steps_ended = False
         self._advance()
 
     def settle_references(self) -> None:
@@ -188,6 +189,7 @@ class SimWorld:
         lands) and takes no other, until new footsteps come."""
         st = self._robots[robot]
         st.steps = {side: steps_begun(st.steps[side], self.time) for side in SIDES}
+        st.steps_ended = True
 
     def hold(self) -> None:
         """One tick with both robots holding still (commands timed out).

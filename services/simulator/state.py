@@ -62,6 +62,9 @@ class RobotState:
     """``ComCmd.rest_delta_xc`` of the last CoM command taken, m (reported in the sensors)."""
     step_offset: list[float] | None = None
     """``ComCmd.step_offset`` of the last CoM command taken, m (reported in the sensors)."""
+    steps_ended: bool = False
+    """Since ``end_steps`` and until new footsteps: the robot takes none of its agent's
+    steps (reported in the sensors)."""
 
 
 def start_state(scenario: Scenario, robot: int, lean: float) -> RobotState:

@@ -69,7 +69,8 @@ class World(Protocol):
 
     def end_steps(self, robot: int) -> None:
         """Robot ``robot`` finishes the step it is in and takes no other (its agent is
-        gone), until new footsteps come."""
+        gone), until new footsteps come; its sensors say so meanwhile
+        (``Sensors.steps_ended``)."""
         ...
 
     def apply(self, fault: object) -> None:
