@@ -10,7 +10,10 @@ world → robot 1 → central (docs/architecture.md, "Placement").
 
 from __future__ import annotations
 
+import math
+import os
 import re
+import signal
 import subprocess
 import time
 from dataclasses import dataclass
@@ -178,3 +181,56 @@ def test_the_zmp_leaves_the_support_polygon_on_one_tick_at_most_through_the_part
     ]
     per_robot = {r: sum(1 for _, robot in outside if robot == r) for r in (1, 2)}
     assert max(per_robot.values()) <= 1, f"ZMP outside the support polygon (tick, robot): {outside}"
+
+
+@pytest.fixture(scope="module")
+def router_restarted(tmp_path_factory: pytest.TempPathFactory) -> Partition:
+    """Robot 2's router killed mid-walk; the launcher restarts it (a router always
+    restarts), and robot 2's agent, whose session only knew that router, comes back."""
+    tmp = tmp_path_factory.mktemp("router")
+    args = ["--placement", str(FIG2), "--progress-every", "0.5", "--exit-on-goal"]
+    run = Launched(tmp, [*args, "--timeout", "900"])
+    try:
+        _wait(run, CUT_AT_S, timeout=120)
+        os.kill(run.pid_of("router.robot2"), signal.SIGKILL)
+        killed_at = _sim_time(run.log())
+        deadline = time.monotonic() + 120
+        while "router.robot2 restarted" not in run.log():
+            assert run.proc.poll() is None, run.log()[-3000:]
+            assert time.monotonic() < deadline, run.log()[-3000:]
+            time.sleep(0.2)
+        back_at = _sim_time(run.log())
+        code = run.wait(900)
+    finally:
+        run.close()
+    assert code == 0, run.log()[-4000:]
+    report = analyse(run.mcap(), keep=True)
+    gone_at = max(s.header.stamp for s in report.states[2] if s.header.stamp <= killed_at)
+    return Partition(run, report, gone_at, back_at)
+
+
+def test_robot_2s_router_restarted_mid_walk_the_pair_holds_and_walks_on_to_the_goal(
+    router_restarted: Partition,
+) -> None:
+    """As after the partition: robot 2's robot stopped stepping while its agent's router
+    was gone (its token went with it), so the agent forgets its plan; neither robot walks
+    without the other; the planner plans the last goal again and the pair reaches it, the
+    ZMP in support throughout."""
+    p = router_restarted
+    reasons = {s.reason for s in p.report.states[2] if s.header.stamp > p.gone_at}
+    assert any("plan forgotten" in r for r in reasons), reasons
+    walking = {r: {s.header.tick: s.walking for s in p.report.states[r]} for r in (1, 2)}
+    alone = {
+        r: [k for k, w in walking[r].items() if w and not walking[3 - r].get(k, False)]
+        for r in (1, 2)
+    }
+    assert not alone[2], f"robot 2 walked alone on ticks {alone[2][:20]}"
+    # Robot 1 lands the step it is in (a hold takes at most one swing) when robot 2 stops.
+    scenario = load_scenario()
+    gait = scenario.gait
+    swing = math.ceil((1 - gait.double_support_ratio) * gait.step_duration / scenario.model.T)
+    assert len(alone[1]) <= swing + 1, f"robot 1 walked alone on ticks {alone[1][:40]}"
+    planner = scenario.planner
+    assert p.report.reached(planner.goal_tolerance_xy, planner.goal_tolerance_yaw), p.report.lines()
+    assert p.report.collision_ticks == 0, p.report.lines()
+    assert p.report.zmp_in_support_ratio == 1.0, p.report.lines()
