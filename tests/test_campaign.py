@@ -43,10 +43,11 @@ from services.planner.errors import PlanningError
 
 ROOT = CAMPAIGN_DIR.parent
 SMOKE = CAMPAIGN_DIR / "smoke.toml"
-SMOKE_RATE_MEASURED = 28 / 30
-"""The smoke campaign's success rate measured on 2026-12-16 (campaign seed 0, 2 workers):
-trials 19 and 21 exceed the arms' range (|CoM distance − L| 6.3 and 5.5 cm after a 1.6 and
-a 1.4 cm slip of robot 2)."""
+SMOKE_RATE_MEASURED = 30 / 30
+"""The smoke campaign's success rate measured on 2026-12-17 (campaign seed 0, 2 workers, on
+the controllers that step a slip's offset back along the axis): every trial succeeds. On
+2026-12-16 it was 28 / 30 (trials 19 and 21 exceeded the arms' range after a 1.6 and a
+1.4 cm slip of robot 2)."""
 SMOKE_RATE_MARGIN = 0.1
 """Allowed drop below the measured rate: 3 of 30 trials. The trials are deterministic, so
 the rate moves only when behaviour changes; the margin lets a deliberate controller change
