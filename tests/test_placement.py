@@ -134,6 +134,37 @@ def test_certs_for_real_hosts_answer_to_each_routers_address(tmp_path: Path) -> 
     assert "tls/192.0.2.10:7447" in (secrets.root / "operator.json5").read_text()
 
 
+def test_each_real_host_gets_its_own_share_of_the_secrets_and_not_the_cas_key(
+    tmp_path: Path,
+) -> None:
+    """``DIR/per-host/<host>``: robot 1's share holds the CA's certificate but not its key,
+    its own certificates, keys and passwords only, and a router dictionary of the users that
+    log in to its router (its agent, its launcher, the routers it links with: central's
+    and the world's); only the operator's host holds the operator's password and CLI."""
+    from common.security.command import main
+    from common.security.layout import Secrets
+    from common.security.placed import PER_HOST, dictionary_entries
+
+    assert main([str(tmp_path / "s"), "--placement", str(_real_hosts(tmp_path))]) == 0
+    full = Secrets(tmp_path / "s")
+    share = Secrets(full.root / PER_HOST / "robot1")
+    assert share.ca.read_bytes() == full.ca.read_bytes() and not share.ca_key.exists()
+    certs = sorted(p.name for p in (share.root / "hosts").iterdir())
+    assert certs == sorted(f"{n}.{e}" for n in ("localhost", "robot1", "router.robot1")
+                           for e in ("key", "pem"))  # fmt: skip
+    users = sorted(p.name for p in (share.root / "users").iterdir())
+    assert users == ["launcher.password", "robot_agent.1.password", "router.robot1.password"]
+    logins = dictionary_entries(share)
+    assert sorted(logins) == ["launcher", "robot_agent.1", "router.central", "router.world"]
+    assert all(logins[u] == dictionary_entries(full)[u] for u in logins)
+    assert not (share.root / "operator.json5").exists()
+    central = Secrets(full.root / PER_HOST / "central")
+    assert central.password("operator") == full.password("operator")
+    cli = (central.root / "operator.json5").read_text()
+    assert str(central.root) in cli and "tls/192.0.2.10:7447" in cli
+    assert all((p.stat().st_mode & 0o077) == 0 for p in share.root.rglob("*.key"))
+
+
 def test_certs_for_real_hosts_want_every_hosts_address(tmp_path: Path) -> None:
     from common.security.command import main
 
@@ -163,8 +194,8 @@ def test_up_on_one_real_host_runs_its_router_and_its_services_only(tmp_path: Pat
 
 
 def test_up_on_a_real_host_refuses_secrets_made_for_other_addresses(tmp_path: Path) -> None:
-    """A folder whose routers' certificates miss the placement's addresses is refused at
-    once, naming the router and the address, not later in a TLS handshake."""
+    """A folder whose router certificate misses this host's address is refused at once,
+    naming the router and the address, not later in a TLS handshake."""
     from common.security.certs import generate
     from services.launcher.up import Deployment, build_parser
 
@@ -172,7 +203,7 @@ def test_up_on_a_real_host_refuses_secrets_made_for_other_addresses(tmp_path: Pa
     real = _real_hosts(tmp_path)
     argv = ["--placement", str(real), "--on", "robot1", "--secrets", str(tmp_path / "s")]
     args = build_parser().parse_args([*argv, "--out", str(tmp_path / "runs")])
-    with pytest.raises(SystemExit, match=r"router\.central's certificate .* 192\.0\.2\.10"):
+    with pytest.raises(SystemExit, match=r"router\.robot1's certificate .* 192\.0\.2\.11"):
         Deployment(args, args.scenario)
 
 

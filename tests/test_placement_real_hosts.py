@@ -1,8 +1,8 @@
 """Fig. 2 on "real hosts" as README "Across hosts" gives it: one ``tandem up --placement
-FILE --on HOST --secrets DIR`` per host, each on its own machine, the secrets from ``tandem
-certs DIR --placement FILE``. The machines are network namespaces on one LAN (a bridge),
-each host one address, as real hosts on a switch; no launcher knows of namespaces. Root
-only."""
+FILE --on HOST --secrets DIR/per-host/HOST`` per host, each on its own machine with its own
+share of the secrets from ``tandem certs DIR --placement FILE``. The machines are network
+namespaces on one LAN (a bridge), each host one address, as real hosts on a switch; no
+launcher knows of namespaces. Root only."""
 
 from __future__ import annotations
 
@@ -20,6 +20,7 @@ from common import config as cfg
 from common import messages as m
 from common.placement import FIG2
 from common.security.command import main as certs
+from common.security.placed import PER_HOST
 from services.launcher import netns
 from services.recorder.analysis import analyse
 from tests.conftest import ROOT
@@ -69,7 +70,9 @@ def test_one_launcher_per_real_host_runs_fig2_to_the_goal_with_the_single_host_t
         assert certs([str(tmp_path / "secrets"), "--placement", str(placement)]) == 0
         for host in ("world", "robot1", "robot2", "central"):  # the central one sends the goal
             args = ["--placement", str(placement), "--on", host, "--quiet"]
-            args += ["--secrets", str(tmp_path / "secrets"), "--out", str(tmp_path / host)]
+            # Each host gets its own share of the secrets only, as README says to copy them.
+            share = tmp_path / "secrets" / PER_HOST / host
+            args += ["--secrets", str(share), "--out", str(tmp_path / host)]
             args += ["--exit-on-goal", "--timeout", "300"] if host == "central" else []
             procs[host] = subprocess.Popen(
                 [

@@ -5,7 +5,9 @@
 For docker compose: ``tandem certs secrets --host router=router,localhost,127.0.0.1``.
 For real hosts of a placement: ``tandem certs secrets --placement FILE`` (every host's and
 router's certificate at the file's addresses, every router's password:
-:mod:`common.security.placed`); copy the folder to each host.
+:mod:`common.security.placed`), and each host's share in ``secrets/per-host/<host>``
+(:func:`~common.security.placed.split_by_host`): copy that to the host, and keep the whole
+folder, which holds the CA's key, off the hosts.
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ from pathlib import Path
 
 from common.placement import load_placement
 from common.security.certs import generate
-from common.security.placed import OPERATOR_HOST, generate_for, real_addresses
+from common.security.placed import OPERATOR_HOST, generate_for, real_addresses, split_by_host
 from common.security.zenoh_config import write_cli_config
 
 
@@ -61,6 +63,10 @@ def main(argv: list[str] | None = None) -> int:
         operator = addresses(placement.operator)[0]
         endpoint = args.endpoint or f"tls/{operator}:{placement.port}"
         cli = write_cli_config(out, endpoint, OPERATOR_HOST)
+        shares = split_by_host(out, placement)
+        write_cli_config(shares[placement.operator], endpoint, OPERATOR_HOST)
+        for host, share in shares.items():
+            print(f"{host}: {share.root} (copy it to the host)")
     else:
         hosts = dict(args.host) if args.host else None
         out = generate(args.folder, hosts)

@@ -11,6 +11,7 @@ import shutil
 import tempfile
 from pathlib import Path
 
+from common.keys import OPERATOR
 from common.security.certs import generate
 from common.security.layout import Secrets
 from common.security.zenoh_config import write_cli_config
@@ -46,7 +47,10 @@ def env(secrets: Secrets | None) -> dict[str, str]:
 
 
 def announce(secrets: Secrets, endpoint: str) -> str:
-    """Writes the operator's CLI config; the line that tells the person where it is."""
+    """Writes the operator's CLI config; the line that tells the person where it is. A host's
+    share of a placement's secrets without the operator's password gets no CLI config."""
+    if not secrets.password_file(OPERATOR).exists():
+        return "secure: mutual TLS, passwords, access control (no operator CLI on this host)"
     cli = write_cli_config(secrets, endpoint)
     return f"secure: mutual TLS, passwords, access control; CLI: zenoh --config {cli}"
 

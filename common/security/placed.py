@@ -3,16 +3,19 @@ services present (``<host>``) and its router's (``router.<host>``, answering to 
 addresses: IP SANs); ``localhost`` for the operator's launcher and CLI; a password per
 service, the launcher, the operator and each router (:func:`common.security.acl.router_user`).
 
-``tandem certs DIR --placement FILE`` makes them for real hosts (each host's ``address``);
-``tandem up --placement`` for its namespaces (their link addresses).
+``tandem certs DIR --placement FILE`` makes them for real hosts (each host's ``address``),
+and beside them ``DIR/per-host/<host>``, what that host gets (:func:`split_by_host`);
+``tandem up --placement`` makes them for its namespaces (their link addresses).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import os
+import shutil
+from collections.abc import Callable, Iterable
 from pathlib import Path
 
-from common.keys import Keys, grants
+from common.keys import LAUNCHER, OPERATOR, Keys, grants
 from common.placement import Placement
 from common.security.acl import router_user
 from common.security.certs import LOCALHOST, generate
@@ -49,6 +52,70 @@ def generate_for(
     return generate(folder, names, users(placement))
 
 
+PER_HOST = "per-host"
+"""The sub-folder of a placement's secrets that holds each host's share."""
+
+
+def split_by_host(secrets: Secrets, placement: Placement) -> dict[str, Secrets]:
+    """Per host, a secrets folder ``DIR/per-host/<host>`` with what its processes use and
+    nothing else, so a host that is taken gives away its own credentials only:
+
+    - the CA's certificate, never its key (no host issues certificates);
+    - the certificates and keys of the host's services (``<host>``), its router
+      (``router.<host>``) and its launcher (``localhost``, :data:`OPERATOR_HOST`);
+    - the passwords of its services, its launcher and its router;
+    - its router's password dictionary: the users that log in to it — its services, its
+      launcher, the routers it links with (uplinks either way; those are also the only
+      relays its access control trusts, :func:`common.router.relays`) and, on the operator's
+      host, the operator;
+    - on the operator's host, the operator's password (and the CLI config, written by
+      ``tandem certs`` beside it).
+    """
+    full = dictionary_entries(secrets)
+    shares: dict[str, Secrets] = {}
+    for name, host in placement.hosts.items():
+        share = Secrets(secrets.root / PER_HOST / name)
+        if share.root.exists():
+            shutil.rmtree(share.root)
+        share.root.mkdir(mode=0o700, parents=True)
+        linked = {
+            *host.uplinks,
+            *(h for h, other in placement.hosts.items() if name in other.uplinks),
+        }
+        operator = [OPERATOR] if name == placement.operator else []
+        own = [*host.services, LAUNCHER, *operator]
+        _copy(secrets.ca, share.ca)
+        for cert in (name, router_user(name), OPERATOR_HOST):
+            _copy(secrets.host_cert(cert), share.host_cert(cert))
+            _copy(secrets.host_key(cert), share.host_key(cert))
+        for user in (*own, router_user(name)):
+            _copy(secrets.password_file(user), share.password_file(user))
+        logins = [*own, *(router_user(h) for h in sorted(linked))]
+        _write_dictionary(share, ((u, full[u]) for u in logins))
+        shares[name] = share
+    return shares
+
+
+def dictionary_entries(secrets: Secrets) -> dict[str, str]:
+    """The router's password dictionary of ``secrets``: user → password."""
+    lines = secrets.dictionary.read_text().splitlines()
+    return dict(line.split(":", 1) for line in lines if line)
+
+
+def _copy(src: Path, dst: Path) -> None:
+    """Copy with its mode (0600 for what is secret), into 0700 folders."""
+    dst.parent.mkdir(mode=0o700, parents=True, exist_ok=True)
+    shutil.copy2(src, dst)
+
+
+def _write_dictionary(share: Secrets, entries: Iterable[tuple[str, str]]) -> None:
+    share.dictionary.parent.mkdir(mode=0o700, parents=True, exist_ok=True)
+    text = "".join(f"{user}:{password}\n" for user, password in entries)
+    fd = os.open(share.dictionary, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+    with os.fdopen(fd, "w") as f:
+        f.write(text)
+
+
 def unanswered(secrets: Secrets, name: str, addresses: list[str]) -> list[str]:
     """The ``addresses`` the certificate ``name`` of ``secrets`` does not answer to (all of
     them if it has no such certificate)."""
@@ -65,10 +132,14 @@ def unanswered(secrets: Secrets, name: str, addresses: list[str]) -> list[str]:
 
 
 def check_secrets(
-    secrets: Secrets, placement: Placement, addresses: Callable[[str], list[str]]
+    secrets: Secrets,
+    placement: Placement,
+    addresses: Callable[[str], list[str]],
+    hosts: Iterable[str] | None = None,
 ) -> None:
-    """ValueError naming the first router whose certificate misses one of its addresses."""
-    for host in placement.hosts:
+    """ValueError naming the first router of ``hosts`` (default: every host) whose
+    certificate misses one of its addresses."""
+    for host in placement.hosts if hosts is None else hosts:
         missing = unanswered(secrets, router_user(host), addresses(host))
         if missing:
             raise ValueError(

@@ -114,7 +114,7 @@ class Deployment:
             network = network or placed.RealHosts(self.placement)
             self.secrets: Secrets | None = Secrets(args.secrets)
             _check_secrets(self.secrets, self.placement, network, "make it with `tandem certs"
-                           " DIR --placement FILE`")  # fmt: skip
+                           " DIR --placement FILE`", hosts=(args.on,))  # fmt: skip
             self.endpoint = f"tls/127.0.0.1:{self.placement.port}"  # this host's router
         elif self.placement is not None:
             assert isinstance(network, netns.Network), "--placement here: its namespaces"
@@ -430,12 +430,16 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
 
 
 def _check_secrets(
-    secrets: Secrets, placement: Placement, network: placed.Addressing, hint: str
+    secrets: Secrets,
+    placement: Placement,
+    network: placed.Addressing,
+    hint: str,
+    hosts: tuple[str, ...] | None = None,
 ) -> None:
-    """Refuse a secrets folder whose routers' certificates miss their hosts' addresses (the
-    TLS handshakes would fail later, with less said)."""
+    """Refuse a secrets folder whose routers' certificates (of ``hosts``, default all) miss
+    their hosts' addresses (the TLS handshakes would fail later, with less said)."""
     try:
-        check_secrets(secrets, placement, network.own)
+        check_secrets(secrets, placement, network.own, hosts)
     except ValueError as exc:
         raise SystemExit(f"tandem up: --secrets {exc}; {hint}") from None
 
