@@ -59,6 +59,28 @@ def test_fig2_in_namespaces_reaches_the_goal_with_the_single_host_truth(tmp_path
     assert_recorded_truth_matches_the_fixture(read_messages(mcap, run.key("sim/truth"), m.Truth))
 
 
+@pytest.mark.slow
+@pytest.mark.timeout(420)
+def test_in_real_time_over_wifi_links_the_pair_reaches_its_goal(tmp_path: Path) -> None:
+    """``placements/fig2_wifi.toml`` (each robot's Wi-Fi at 5 ± 3 ms one way and 1 % loss),
+    ``--realtime``: ticks whose commands come late use the latest ones (deadline misses, the
+    simulator's status counts them), and the pair still carries the table to a goal 0.4 m
+    ahead, safely. The latency figures, over 5 minutes and against loopback, are the
+    benchmark's (``tandem bench realtime --placement``, docs/benchmarks.md)."""
+    start = cfg.load_scenario().world.start
+    goal = f"{start.x + 0.4},{start.y},{start.yaw}"
+    wifi = FIG2.parent / "fig2_wifi.toml"
+    args = ["--placement", str(wifi), "--realtime", "--goal", goal, "--exit-on-goal"]
+    run = Launched(tmp_path, [*args, "--timeout", "300"])
+    status = run.wait(360)
+    log = run.log()
+    assert status == 0, log[-4000:]
+    assert "msg=refused" not in log, log[-4000:]
+    report = analyse(run.mcap())
+    assert report.collision_ticks == 0 and report.zmp_in_support_ratio >= 0.99, report.lines()
+    assert report.realtime and "ticks missed their deadline" in log, log[-3000:]
+
+
 def test_a_failed_start_leaves_no_namespace_behind(tmp_path: Path) -> None:
     """A run that cannot start (its scenario is missing) deletes the namespaces it made."""
     missing = ["--scenario", str(tmp_path / "missing.toml"), "--out", str(tmp_path), "--quiet"]

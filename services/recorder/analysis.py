@@ -41,6 +41,10 @@ class RunReport:
     true_mass: float = math.nan
     mpc_mass: float = math.nan
     fsm_states_seen: set[int] = field(default_factory=set)
+    realtime: bool = False
+    """The simulator ticked on the wall clock (its ``sim/clock`` said so)."""
+    deadline_misses: int = 0
+    """Real time: ticks whose commands missed their deadline, as the last clock counts them."""
     keys: dict[str, int] = field(default_factory=dict)
     """Messages per key."""
     lost: int | None = None
@@ -79,6 +83,11 @@ class RunReport:
             f"FSM states seen {sorted(self.fsm_states_seen)}",
             f"mass: estimated {self.mass_estimate:.3f} kg, MPC model {self.mpc_mass:.3f} kg, "
             f"true {self.true_mass:.3f} kg",
+            *(
+                [f"real time: {self.deadline_misses} of {self.ticks} ticks missed their deadline"]
+                if self.realtime
+                else []
+            ),
             f"messages {sum(self.keys.values())} on {len(self.keys)} keys, lost "
             f"{'unknown (recorder killed)' if self.lost is None else self.lost}",
             *self._unchecked_lines(),
@@ -97,9 +106,8 @@ class RunReport:
         return [f"no sequence numbers to check on {total} messages: {keys}"]
 
 
-_DECODERS = {
-    kind: msgspec.json.Decoder(kind) for kind in (m.Truth, m.RobotState, m.MpcPlan, m.Error)
-}
+_DECODED = (m.Truth, m.RobotState, m.MpcPlan, m.Error, m.Clock)
+_DECODERS = {kind: msgspec.json.Decoder(kind) for kind in _DECODED}
 
 
 def _decoded(report: RunReport, key: str, kind: type, payload: bytes) -> object | None:
@@ -156,6 +164,10 @@ def analyse(path: Path, keys: Keys | None = None, keep: bool = False) -> RunRepo
             report.mpc_mass = plan.mass
             if keep:
                 report.plans.append(plan)
+        elif kind is m.Clock:
+            clock: m.Clock = msg  # type: ignore[assignment]
+            report.realtime = clock.mode == "realtime"
+            report.deadline_misses = clock.deadline_misses
         elif kind is m.Goal:
             with contextlib.suppress(m.DecodeError):  # a malformed goal planned nothing
                 last_goal = m.decode(rec.payload, m.Goal)
