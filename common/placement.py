@@ -42,6 +42,8 @@ from common.keys import SERVICES
 PLACEMENTS = Path(__file__).resolve().parent.parent / "placements"
 FIG2 = PLACEMENTS / "fig2.toml"
 """The paper's Fig. 2: central PC, two robots, and the world (the simulator)."""
+COMPOSE = PLACEMENTS / "compose.toml"
+"""Fig. 2 as docker-compose.yml runs it: each host's address its router's container name."""
 
 
 MAX_DELAY_MS = 10_000.0

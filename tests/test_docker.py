@@ -1,12 +1,16 @@
 """The Docker deployment end to end: build, ``compose up``, a goal from the host, ``down``, MCAP.
 
 Builds the registry-free base and ``tandem:latest`` with ``docker/build.sh``, starts
-docker-compose.yml under its own project name with a temporary runs directory, waits for
-every container and every service's liveliness token (seen from the host through the router
-published on 127.0.0.1:7447, with the real ``zenoh`` CLI as the operator: compose is secure,
-with secrets the test makes), sends the scenario's goal with the
-CLI, waits for the table to reach it (``tandem/sim/truth`` read from the host), stops the
-deployment with SIGTERM and reads the recorder's MCAP back.
+docker-compose.yml (the paper's Fig. 2, ``placements/compose.toml``: a Docker network per
+host, a router per host) under its own project name with a temporary runs directory, waits
+for every container, checks the layout is real (each container on exactly its placement's
+networks, only routers on more than one; a service reaches the routers of its own network
+only, by name and by address), waits for every service's liveliness token (seen from the
+host through the central router published on 127.0.0.1:7447, with the real ``zenoh`` CLI as
+the operator: compose is secure, with secrets the test makes with ``tandem certs
+--placement``), sends the scenario's goal with the CLI, waits for the table to reach it
+(``tandem/sim/truth`` read from the host), stops the deployment with SIGTERM and reads the
+recorder's MCAP back.
 
 Environment: ``TANDEM_DOCKER_GOAL_TIMEOUT`` (wall seconds for the goal, default 1800).
 """
@@ -23,6 +27,7 @@ import tempfile
 import threading
 import time
 import uuid
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
@@ -32,25 +37,60 @@ from common import messages as m
 from common.bus import Bus, BusConfig
 from common.geometry import wrap_angle
 from common.keys import OPERATOR
+from common.placement import COMPOSE, load_placement
 from common.security import command
+from common.security.placed import OPERATOR_HOST
 from services.recorder.reading import read_run
 from tests.conftest import ROOT, ZENOH_CLI, free_port
+from tests.test_compose import expected_networks
 
 pytestmark = [pytest.mark.docker, pytest.mark.timeout(4 * 3600)]
 
 ENDPOINT = "tls/127.0.0.1:7447"
 SECRETS = Path(tempfile.mkdtemp(prefix="tandem-docker-")) / "secrets"
-"""Compose's secrets (``tandem certs … --host router=…``), made by the test, never kept."""
+"""Compose's secrets (``tandem certs … --placement placements/compose.toml``), made by the
+test, never kept."""
 SERVICES = ("recorder", "planner", "central_mpc", "robot_agent.1", "robot_agent.2", "simulator")
-CONTAINERS = (
-    "router",
-    "recorder",
-    "planner",
-    "central_mpc",
-    "robot_agent_1",
-    "robot_agent_2",
-    "simulator",
-)
+PLACEMENT = load_placement(COMPOSE)
+NETWORKS = expected_networks(PLACEMENT)
+"""Compose service → the networks it is on (routers: their host's and their uplinks')."""
+CONTAINERS = tuple(NETWORKS)
+ROUTERS = tuple(c for c in CONTAINERS if c.startswith("router-"))
+PROBE = """
+import json, socket, sys, threading
+from concurrent.futures import ThreadPoolExecutor
+
+port = int(sys.argv[1])
+
+def resolve(address):
+    found = []
+    def lookup():
+        try:
+            found.append(socket.getaddrinfo(address, port, socket.AF_INET, socket.SOCK_STREAM))
+        except OSError:
+            found.append([])
+    thread = threading.Thread(target=lookup, daemon=True)
+    thread.start()
+    thread.join(3.0)
+    return found[0] if found else []
+
+def probe(address):
+    found = resolve(address)
+    if not found:
+        return "unresolved"
+    try:
+        socket.create_connection(found[0][4], 2).close()
+        return "reached"
+    except OSError as exc:
+        return type(exc).__name__
+
+addresses = sys.argv[2:]
+with ThreadPoolExecutor(len(addresses)) as pool:
+    print(json.dumps(dict(zip(addresses, pool.map(probe, addresses)))), flush=True)
+"""
+"""Run in a container: each address given (a name or an IP) at the port, reached or why not
+("unresolved": no address within 3 s; on an internal network Docker's DNS, asking no one
+outside, answers a name it does not know only after 10 s)."""
 GOAL_TIMEOUT = float(os.environ.get("TANDEM_DOCKER_GOAL_TIMEOUT", "1800"))
 
 
@@ -138,8 +178,7 @@ def test_compose_up_reaches_goal_and_records(compose: list[str], tmp_path: Path)
 
     runs = tmp_path / "runs"
     runs.mkdir()
-    certs = ["--host", "router=router,localhost,127.0.0.1", "--endpoint", ENDPOINT]
-    assert command.main([str(SECRETS), *certs]) == 0
+    assert command.main([str(SECRETS), "--placement", str(COMPOSE), "--endpoint", ENDPOINT]) == 0
     project = f"tandemtest{uuid.uuid4().hex[:8]}"
     env = {
         **os.environ,
@@ -156,19 +195,40 @@ def test_compose_up_reaches_goal_and_records(compose: list[str], tmp_path: Path)
             [*dc, *args], cwd=ROOT, env=env, capture_output=True, text=True, timeout=timeout
         )
 
+    ids: dict[str, str] = {}
+
     def container_states() -> dict[str, str]:
         states = {}
         for service in CONTAINERS:
-            ids = run_dc("ps", "-q", service).stdout.split()
-            if not ids:
-                states[service] = "missing"
-                continue
+            if service not in ids:
+                found = run_dc("ps", "-q", service).stdout.split()
+                if not found:
+                    states[service] = "missing"
+                    continue
+                ids[service] = found[0]
             fmt = "{{.State.Status}} {{.State.ExitCode}}"
             out = subprocess.run(
-                ["docker", "inspect", "-f", fmt, ids[0]], capture_output=True, text=True
+                ["docker", "inspect", "-f", fmt, ids[service]], capture_output=True, text=True
             ).stdout.strip()
             states[service] = out or "missing"
         return states
+
+    def networks_of(service: str) -> dict[str, str]:
+        """The container's networks (compose's names, without the project) → its IP there."""
+        fmt = "{{json .NetworkSettings.Networks}}"
+        out = subprocess.run(
+            ["docker", "inspect", "-f", fmt, ids[service]], capture_output=True, text=True
+        ).stdout
+        prefix = f"{project}_"
+        return {
+            name.removeprefix(prefix): spec["IPAddress"] for name, spec in json.loads(out).items()
+        }
+
+    def reached_from(service: str, addresses: list[str]) -> dict[str, str]:
+        argv = ["docker", "exec", ids[service], "python", "-c", PROBE, str(PLACEMENT.port)]
+        out = subprocess.run([*argv, *addresses], capture_output=True, text=True, timeout=60)
+        assert out.returncode == 0, f"probe in {service} failed: {out.stderr}"
+        return json.loads(out.stdout)
 
     def logs() -> str:
         text = run_dc("logs", "--no-color", "--tail", "40").stdout
@@ -205,6 +265,29 @@ def test_compose_up_reaches_goal_and_records(compose: list[str], tmp_path: Path)
             time.sleep(2)
         _log("all containers running")
 
+        # The layout is real: each container on its placement's networks only (routers alone
+        # on several), and a service reaches a router only if they share a network: another
+        # host's router's name does not resolve there, and its addresses are not routed.
+        on = {service: networks_of(service) for service in CONTAINERS}
+        assert {s: set(nets) for s, nets in on.items()} == NETWORKS
+        assert {s for s, nets in on.items() if len(nets) > 1} <= set(ROUTERS)
+        services = [s for s in CONTAINERS if s not in ROUTERS]
+        shared = {s: {r for r in ROUTERS if NETWORKS[r] & NETWORKS[s]} for s in services}
+        apart = {s: [r for r in ROUTERS if r not in shared[s]] for s in services}
+        targets = {
+            s: [*ROUTERS, *(ip for r in apart[s] for ip in on[r].values())] for s in services
+        }
+        with ThreadPoolExecutor(len(services)) as pool:
+            probed = dict(
+                zip(services, pool.map(reached_from, services, targets.values()), strict=True)
+            )
+        for service, why in probed.items():
+            assert {a for a, w in why.items() if w == "reached"} == shared[service], (
+                f"{service} on {sorted(NETWORKS[service])}: {why}"
+            )
+            assert all(why[r] == "unresolved" for r in apart[service]), f"{service}: {why}"
+        _log(f"layout checked: {', '.join(f'{s} on {sorted(n)}' for s, n in on.items())}")
+
         deadline = time.monotonic() + 300
         alive: set[str] = set()
         while alive != set(SERVICES):
@@ -215,7 +298,7 @@ def test_compose_up_reaches_goal_and_records(compose: list[str], tmp_path: Path)
             alive = _alive_now()
         _log(f"all services alive ({time.monotonic() - t0:.0f} s since start)")
 
-        config = BusConfig(connect=(ENDPOINT,), secrets=SECRETS, host="router", user=OPERATOR)
+        config = BusConfig(connect=(ENDPOINT,), secrets=SECRETS, host=OPERATOR_HOST, user=OPERATOR)
         with Bus(config, sender="test_docker") as bus:
             bus.subscribe(bus.keys.truth, m.Truth, on_truth, lambda *a: None)
             bus.subscribe_raw(bus.keys.planner_footsteps, lambda _s: plans.append(time.monotonic()))

@@ -2,10 +2,13 @@
 (:func:`common.security.certs.generate`) and the zenoh CLI's config for the operator in it,
 ``DIR/operator.json5`` (``zenoh --config DIR/operator.json5 put -k …``).
 
-For docker compose: ``tandem certs secrets --host router=router,localhost,127.0.0.1``.
 For real hosts of a placement: ``tandem certs secrets --placement FILE`` (every host's and
 router's certificate at the file's addresses, every router's password:
-:mod:`common.security.placed`); copy the folder to each host.
+:mod:`common.security.placed`); copy the folder to each host. For docker compose, whose hosts
+are Docker networks and whose routers' addresses are their container names
+(``placements/compose.toml``), the operator's CLI on the Docker host reaching the central
+router where compose publishes it: ``tandem certs secrets --placement
+placements/compose.toml --endpoint tls/127.0.0.1:7447``.
 """
 
 from __future__ import annotations
