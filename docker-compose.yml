@@ -19,8 +19,8 @@
 #
 # Secure on every link: each router listens on tls/0.0.0.0:7447 with its certificate
 # `router.<host>` (it answers to the router's container name), asks every client, service or
-# router, for a certificate of the CA in ./secrets (TANDEM_SECRETS_DIR, mounted read-only) and
-# its password, and applies the access control generated from common/keys.py. router-central
+# router, for a certificate of the CA in ./secrets (TANDEM_SECRETS_DIR; each container mounts
+# its host's share, secrets/per-host/<host>, read-only) and its password, and applies the access control generated from common/keys.py. router-central
 # is published on the host's 127.0.0.1:7447 only, for the operator. The simulator runs the
 # scenario in lockstep and waits for a goal, e.g. from the host:
 #   zenoh --config secrets/operator.json5 put -k tandem/cmd/goal \
@@ -48,8 +48,6 @@ x-env: &env
 x-tandem: &tandem
   image: tandem:latest
   build: .
-  volumes:
-    - ${TANDEM_SECRETS_DIR:-./secrets}:/run/tandem-secrets:ro
   stop_signal: SIGTERM
   stop_grace_period: 20s
 
@@ -70,6 +68,8 @@ x-central: &central
     TANDEM_HOST: central
     TANDEM_ZENOH_CONNECT: tls/router-central:7447
   networks: [central]
+  volumes:
+    - ${TANDEM_SECRETS_DIR:-./secrets}/per-host/central:/run/tandem-secrets:ro
   depends_on:
     router-central:
       condition: service_healthy
@@ -88,6 +88,8 @@ services:
       TANDEM_HOST: router.central
     command: ["python", "-m", "common.router", "--listen", "tls/0.0.0.0:7447"]
     networks: [central]
+    volumes:
+      - ${TANDEM_SECRETS_DIR:-./secrets}/per-host/central:/run/tandem-secrets:ro
     ports:
       - "127.0.0.1:7447:7447"
 
@@ -100,6 +102,8 @@ services:
       ["python", "-m", "common.router", "--listen", "tls/0.0.0.0:7447",
        "--connect", "tls/router-central:7447"]
     networks: [robot1, central]
+    volumes:
+      - ${TANDEM_SECRETS_DIR:-./secrets}/per-host/robot1:/run/tandem-secrets:ro
 
   router-robot2:
     <<: *router
@@ -110,6 +114,8 @@ services:
       ["python", "-m", "common.router", "--listen", "tls/0.0.0.0:7447",
        "--connect", "tls/router-central:7447"]
     networks: [robot2, central]
+    volumes:
+      - ${TANDEM_SECRETS_DIR:-./secrets}/per-host/robot2:/run/tandem-secrets:ro
 
   router-world:
     <<: *router
@@ -120,6 +126,8 @@ services:
       ["python", "-m", "common.router", "--listen", "tls/0.0.0.0:7447",
        "--connect", "tls/router-robot1:7447", "--connect", "tls/router-robot2:7447"]
     networks: [world, robot1, robot2]
+    volumes:
+      - ${TANDEM_SECRETS_DIR:-./secrets}/per-host/world:/run/tandem-secrets:ro
 
   # -- central: the external PC ---------------------------------------------------------------
   recorder:
@@ -141,7 +149,7 @@ services:
     user: ${TANDEM_RECORDER_USER:-0:0}
     restart: on-failure:5
     volumes:
-      - ${TANDEM_SECRETS_DIR:-./secrets}:/run/tandem-secrets:ro
+      - ${TANDEM_SECRETS_DIR:-./secrets}/per-host/central:/run/tandem-secrets:ro
       - ${TANDEM_RUNS_DIR:-./runs}:/app/runs
     ports:
       - "127.0.0.1:${TANDEM_WEB_PORT:-9090}:9090"
@@ -171,6 +179,8 @@ services:
     command: ["python", "-m", "services.robot_agent", "--robot", "1", "--scenario", "${TANDEM_SCENARIO:-scenarios/default.toml}"]
     restart: "no"
     networks: [robot1]
+    volumes:
+      - ${TANDEM_SECRETS_DIR:-./secrets}/per-host/robot1:/run/tandem-secrets:ro
     depends_on:
       router-robot1:
         condition: service_healthy
@@ -186,6 +196,8 @@ services:
     command: ["python", "-m", "services.robot_agent", "--robot", "2", "--scenario", "${TANDEM_SCENARIO:-scenarios/default.toml}"]
     restart: "no"
     networks: [robot2]
+    volumes:
+      - ${TANDEM_SECRETS_DIR:-./secrets}/per-host/robot2:/run/tandem-secrets:ro
     depends_on:
       router-robot2:
         condition: service_healthy
@@ -203,6 +215,8 @@ services:
     command: ["python", "-m", "services.simulator", "--scenario", "${TANDEM_SCENARIO:-scenarios/default.toml}"]
     restart: "no"
     networks: [world]
+    volumes:
+      - ${TANDEM_SECRETS_DIR:-./secrets}/per-host/world:/run/tandem-secrets:ro
     depends_on:
       router-world:
         condition: service_healthy

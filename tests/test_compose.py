@@ -59,6 +59,18 @@ def test_docker_compose_puts_each_container_on_the_placements_networks() -> None
     )
 
 
+def test_each_container_mounts_its_hosts_share_of_the_secrets_only() -> None:
+    """``secrets/per-host/<host>`` (``tandem certs --placement``): no container holds the
+    CA's key or another host's credentials."""
+    placement, services = load_placement(COMPOSE), _compose_file()["services"]
+    host_of = {router_service(h): h for h in placement.hosts}
+    host_of |= {compose_service(s): h for h, host in placement.hosts.items() for s in host.services}
+    for name, spec in services.items():
+        mounts = [v for v in spec["volumes"] if v.endswith(":/run/tandem-secrets:ro")]
+        want = f"${{TANDEM_SECRETS_DIR:-./secrets}}/per-host/{host_of[name]}:/run/tandem-secrets:ro"
+        assert mounts == [want], (name, mounts)
+
+
 def test_each_service_connects_to_its_own_hosts_router_with_its_hosts_certificate() -> None:
     placement, services = load_placement(COMPOSE), _compose_file()["services"]
     for name, host in placement.hosts.items():
