@@ -35,6 +35,9 @@ pytestmark = [
 ]
 CUT_AT_S = 15.0
 """Sim time of the cut, s: the pair is walking."""
+_START = load_scenario().world.start
+GOAL = ["--goal", f"{_START.x + 0.6},{_START.y},{_START.yaw}"]
+"""A goal 0.6 m ahead of the default start (a walk of about 35 s): past the cut, and on."""
 AFTER_S = 3.0
 """Sim time the run goes on after the MPC's stop, s."""
 
@@ -85,7 +88,7 @@ class Partition:
 @pytest.fixture(scope="module")
 def partitioned(tmp_path_factory: pytest.TempPathFactory) -> Partition:
     tmp = tmp_path_factory.mktemp("partition")
-    args = ["--placement", str(FIG2), "--progress-every", "0.5", "--exit-on-goal"]
+    args = ["--placement", str(FIG2), "--progress-every", "0.5", "--exit-on-goal", *GOAL]
     run = Launched(tmp, [*args, "--timeout", "900"])
     try:
         _wait(run, CUT_AT_S, timeout=120)
@@ -188,7 +191,7 @@ def router_restarted(tmp_path_factory: pytest.TempPathFactory) -> Partition:
     """Robot 2's router killed mid-walk; the launcher restarts it (a router always
     restarts), and robot 2's agent, whose session only knew that router, comes back."""
     tmp = tmp_path_factory.mktemp("router")
-    args = ["--placement", str(FIG2), "--progress-every", "0.5", "--exit-on-goal"]
+    args = ["--placement", str(FIG2), "--progress-every", "0.5", "--exit-on-goal", *GOAL]
     run = Launched(tmp, [*args, "--timeout", "900"])
     try:
         _wait(run, CUT_AT_S, timeout=120)
