@@ -294,5 +294,7 @@ def test_send_a_good_goal_is_acknowledged_then_answered_when_reached(
     assert reached.startswith("goal reached: ") and "(the agents' estimate)" in reached, lines
     distance = float(reached.split()[2])
     assert distance <= 0.05  # planner.goal_tolerance_xy
-    log = deployment.log()
-    assert "to goal " in log and "goal reached (planner): 1.1, 0.7, 0 within" in log, log[-2000:]
+    # The launcher prints its own line on the same status, from another process: wait for it.
+    line = "goal reached (planner): 1.1, 0.7, 0 within"
+    wait_for(lambda: line in deployment.log(), timeout=30, what="the launcher's goal line")
+    assert "to goal " in deployment.log(), deployment.log()[-2000:]
