@@ -39,7 +39,9 @@ from common.keys import Keys, root_from_env
 from common.security.layout import Secrets
 from common.security.zenoh_config import check_plain, secure_client
 
-DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
+DEFAULT_PORT = 7447
+"""The router's port on 127.0.0.1 when nothing says otherwise."""
+DEFAULT_ENDPOINT = f"tcp/127.0.0.1:{DEFAULT_PORT}"
 CONGESTION = zenoh.CongestionControl.DROP
 """The congestion policy of the control loop's publishers: a full queue towards one receiver
 drops for it."""

@@ -30,7 +30,7 @@ from pathlib import Path
 
 import zenoh
 
-from common.bus import tune_transmission
+from common.bus import DEFAULT_ENDPOINT, tune_transmission
 from common.keys import Keys, root_from_env
 from common.logs import get_logger
 from common.security import denials
@@ -39,13 +39,13 @@ from common.security.layout import Secrets
 from common.security.zenoh_config import check_plain, secure_router
 from common.stopping import StopSignals
 
-DEFAULT_LISTEN = "tcp/127.0.0.1:7447"
+DEFAULT_LISTEN = DEFAULT_ENDPOINT
+"""Where the router listens by default: where every client connects by default."""
 
 
 def relays(secrets: Secrets) -> tuple[str, ...]:
     """The routers' users in the secrets folder's password dictionary."""
-    names = (line.split(":", 1)[0] for line in secrets.dictionary.read_text().splitlines())
-    return tuple(n for n in names if n.startswith(router_user("")))
+    return tuple(n for n in secrets.logins() if n.startswith(router_user("")))
 
 
 def router_config(

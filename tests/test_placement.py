@@ -143,7 +143,7 @@ def test_each_real_host_gets_its_own_share_of_the_secrets_and_not_the_cas_key(
     and the world's); only the operator's host holds the operator's password and CLI."""
     from common.security.command import main
     from common.security.layout import Secrets
-    from common.security.placed import PER_HOST, dictionary_entries
+    from common.security.placed import PER_HOST
 
     assert main([str(tmp_path / "s"), "--placement", str(_real_hosts(tmp_path))]) == 0
     full = Secrets(tmp_path / "s")
@@ -154,9 +154,9 @@ def test_each_real_host_gets_its_own_share_of_the_secrets_and_not_the_cas_key(
                            for e in ("key", "pem"))  # fmt: skip
     users = sorted(p.name for p in (share.root / "users").iterdir())
     assert users == ["launcher.password", "robot_agent.1.password", "router.robot1.password"]
-    logins = dictionary_entries(share)
+    logins = share.logins()
     assert sorted(logins) == ["launcher", "robot_agent.1", "router.central", "router.world"]
-    assert all(logins[u] == dictionary_entries(full)[u] for u in logins)
+    assert all(logins[u] == full.logins()[u] for u in logins)
     assert not (share.root / "operator.json5").exists()
     central = Secrets(full.root / PER_HOST / "central")
     assert central.password("operator") == full.password("operator")

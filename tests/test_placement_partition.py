@@ -17,6 +17,7 @@ import signal
 import subprocess
 import time
 from dataclasses import dataclass
+from pathlib import Path
 
 import pytest
 
@@ -25,7 +26,7 @@ from common.config import load_scenario
 from common.placement import FIG2, load_placement
 from services.launcher import netns
 from services.recorder.analysis import RunReport, analyse
-from tests.conftest import ZENOH_CLI
+from tests.conftest import ZENOH_CLI, wait_for
 from tests.deployment import Launched, read_messages
 
 pytestmark = [
@@ -70,6 +71,12 @@ def _operator_asks(run: Launched, key: str) -> str:
     return done.stdout
 
 
+def _launch(tmp: Path) -> Launched:
+    """Fig. 2 in namespaces, walking to :data:`GOAL`; exits 0 once the table is there."""
+    args = ["--placement", str(FIG2), "--progress-every", "0.5", "--exit-on-goal", *GOAL]
+    return Launched(tmp, [*args, "--timeout", "900"])
+
+
 @dataclass
 class Partition:
     """The run, its report, and the sim times of the partition (s)."""
@@ -88,8 +95,7 @@ class Partition:
 @pytest.fixture(scope="module")
 def partitioned(tmp_path_factory: pytest.TempPathFactory) -> Partition:
     tmp = tmp_path_factory.mktemp("partition")
-    args = ["--placement", str(FIG2), "--progress-every", "0.5", "--exit-on-goal", *GOAL]
-    run = Launched(tmp, [*args, "--timeout", "900"])
+    run = _launch(tmp)
     try:
         _wait(run, CUT_AT_S, timeout=120)
         status = _operator_asks(run, "simulator/status")
@@ -191,17 +197,18 @@ def router_restarted(tmp_path_factory: pytest.TempPathFactory) -> Partition:
     """Robot 2's router killed mid-walk; the launcher restarts it (a router always
     restarts), and robot 2's agent, whose session only knew that router, comes back."""
     tmp = tmp_path_factory.mktemp("router")
-    args = ["--placement", str(FIG2), "--progress-every", "0.5", "--exit-on-goal", *GOAL]
-    run = Launched(tmp, [*args, "--timeout", "900"])
+    run = _launch(tmp)
     try:
         _wait(run, CUT_AT_S, timeout=120)
         os.kill(run.pid_of("router.robot2"), signal.SIGKILL)
         killed_at = _sim_time(run.log())
-        deadline = time.monotonic() + 120
-        while "router.robot2 restarted" not in run.log():
-            assert run.proc.poll() is None, run.log()[-3000:]
-            assert time.monotonic() < deadline, run.log()[-3000:]
-            time.sleep(0.2)
+        wait_for(
+            lambda: "router.robot2 restarted" in run.log() or run.proc.poll() is not None,
+            timeout=120,
+            interval=0.2,
+            what="the launcher restarting router.robot2",
+        )
+        assert run.proc.poll() is None, run.log()[-3000:]
         back_at = _sim_time(run.log())
         code = run.wait(900)
     finally:

@@ -113,7 +113,8 @@ def issue_host(
     return key, cert
 
 
-def _write(path: Path, data: bytes, *, secret: bool) -> None:
+def write_file(path: Path, data: bytes, *, secret: bool) -> None:
+    """Write ``path`` (0600 if ``secret``, else 0644) in 0700 folders."""
     path.parent.mkdir(mode=0o700, parents=True, exist_ok=True)
     fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600 if secret else 0o644)
     with os.fdopen(fd, "wb") as f:
@@ -146,16 +147,16 @@ def generate(
     out.root.mkdir(mode=0o700, parents=True, exist_ok=True)
     os.chmod(out.root, 0o700)
     ca_key, ca = make_ca()
-    _write(out.ca, _pem_cert(ca), secret=False)
-    _write(out.ca_key, _pem_key(ca_key), secret=True)
+    write_file(out.ca, _pem_cert(ca), secret=False)
+    write_file(out.ca_key, _pem_key(ca_key), secret=True)
     for host, names in (hosts or {"localhost": LOCALHOST}).items():
         key, cert = issue_host(ca_key, ca, host, names or (host,))
-        _write(out.host_cert(host), _pem_cert(cert), secret=False)
-        _write(out.host_key(host), _pem_key(key), secret=True)
+        write_file(out.host_cert(host), _pem_cert(cert), secret=False)
+        write_file(out.host_key(host), _pem_key(key), secret=True)
     lines = []
     for user in users if users is not None else grants(Keys()):
         password = secrets.token_urlsafe(24)
-        _write(out.password_file(user), (password + "\n").encode(), secret=True)
+        write_file(out.password_file(user), (password + "\n").encode(), secret=True)
         lines.append(f"{user}:{password}\n")
-    _write(out.dictionary, "".join(lines).encode(), secret=True)
+    write_file(out.dictionary, "".join(lines).encode(), secret=True)
     return out

@@ -37,3 +37,8 @@ class Secrets:
     @property
     def dictionary(self) -> Path:
         return self.root / "router" / "passwords"
+
+    def logins(self) -> dict[str, str]:
+        """The router's password dictionary: user → password."""
+        lines = self.dictionary.read_text().splitlines()
+        return dict(line.split(":", 1) for line in lines if line)

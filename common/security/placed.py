@@ -10,7 +10,6 @@ and beside them ``DIR/per-host/<host>``, what that host gets (:func:`split_by_ho
 
 from __future__ import annotations
 
-import os
 import shutil
 from collections.abc import Callable, Iterable
 from pathlib import Path
@@ -18,7 +17,7 @@ from pathlib import Path
 from common.keys import LAUNCHER, OPERATOR, Keys, grants
 from common.placement import Placement
 from common.security.acl import router_user
-from common.security.certs import LOCALHOST, generate
+from common.security.certs import LOCALHOST, generate, write_file
 from common.security.layout import Secrets
 
 OPERATOR_HOST = "localhost"
@@ -71,7 +70,7 @@ def split_by_host(secrets: Secrets, placement: Placement) -> dict[str, Secrets]:
     - on the operator's host, the operator's password (and the CLI config, written by
       ``tandem certs`` beside it).
     """
-    full = dictionary_entries(secrets)
+    full = secrets.logins()
     shares: dict[str, Secrets] = {}
     for name, host in placement.hosts.items():
         share = Secrets(secrets.root / PER_HOST / name)
@@ -91,29 +90,16 @@ def split_by_host(secrets: Secrets, placement: Placement) -> dict[str, Secrets]:
         for user in (*own, router_user(name)):
             _copy(secrets.password_file(user), share.password_file(user))
         logins = [*own, *(router_user(h) for h in sorted(linked))]
-        _write_dictionary(share, ((u, full[u]) for u in logins))
+        text = "".join(f"{u}:{full[u]}\n" for u in logins)
+        write_file(share.dictionary, text.encode(), secret=True)
         shares[name] = share
     return shares
-
-
-def dictionary_entries(secrets: Secrets) -> dict[str, str]:
-    """The router's password dictionary of ``secrets``: user → password."""
-    lines = secrets.dictionary.read_text().splitlines()
-    return dict(line.split(":", 1) for line in lines if line)
 
 
 def _copy(src: Path, dst: Path) -> None:
     """Copy with its mode (0600 for what is secret), into 0700 folders."""
     dst.parent.mkdir(mode=0o700, parents=True, exist_ok=True)
     shutil.copy2(src, dst)
-
-
-def _write_dictionary(share: Secrets, entries: Iterable[tuple[str, str]]) -> None:
-    share.dictionary.parent.mkdir(mode=0o700, parents=True, exist_ok=True)
-    text = "".join(f"{user}:{password}\n" for user, password in entries)
-    fd = os.open(share.dictionary, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
-    with os.fdopen(fd, "w") as f:
-        f.write(text)
 
 
 def unanswered(secrets: Secrets, name: str, addresses: list[str]) -> list[str]:

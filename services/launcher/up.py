@@ -58,7 +58,7 @@ from pathlib import Path
 
 from common import config as cfg
 from common import messages as m
-from common.bus import Bus, BusConfig
+from common.bus import DEFAULT_PORT, Bus, BusConfig
 from common.geometry import wrap_angle
 from common.logs import LOG_FILE_ENV
 from common.net import port_open
@@ -71,9 +71,6 @@ from services.launcher.children import Child, ChildDied, Console
 from services.launcher.restarts import is_router, policies
 from services.launcher.supervision import restart_due, stop_all
 from services.recorder.analysis import analyse
-
-DEFAULT_PORT = 7447
-"""The router's port on 127.0.0.1 without ``--port`` (:data:`common.bus.DEFAULT_ENDPOINT`)."""
 
 
 def run_log_path(out: Path) -> Path:
