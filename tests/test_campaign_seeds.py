@@ -24,10 +24,9 @@ def _row(trial: int) -> dict:
 
 @pytest.mark.timeout(900)
 def test_late_slips_before_the_plans_end_end_in_sync_trial_23() -> None:
-    """fsm_stuck: slips of 1.2 and 2.5 cm 1.6 s and 0.9 s before the plan's end. The
-    settling steps closed most of the gap, but RP_err rocked about ε3 (each correction taken
-    from RP_err mid-step) and the trial ended in state 4; the steps toward the MPC's
-    ``step_offset`` put the feet where δ says."""
+    """Class fsm_stuck: slips of 1.2 and 2.5 cm 1.6 s and 0.9 s before the plan's end; the
+    settling steps toward the MPC's ``step_offset`` put the feet where δ says, and both
+    FSMs end in state 1."""
     row = _row(23)
     assert row["success"] == 1, row["failures"]
     assert (row["fsm_final_1"], row["fsm_final_2"]) == (1, 1)
@@ -35,10 +34,10 @@ def test_late_slips_before_the_plans_end_end_in_sync_trial_23() -> None:
 
 @pytest.mark.timeout(900)
 def test_slips_across_the_axis_under_a_heavy_unknown_load_end_on_heading_trial_48() -> None:
-    """goal_missed: with 1.74 kg unknown to the model, slips of 0.7 and 2.5 cm with a part
-    across the carrying axis turned the table past the 0.05 rad tolerance (one of nine such
-    trials, 0.053-0.071 rad), which nothing along the axis undoes; the steps aside (half of
-    δ's lateral part each) turn it back."""
+    """Class goal_missed: with 1.74 kg unknown to the model, slips of 0.7 and 2.5 cm with a
+    part across the carrying axis turn the table against its heading, which nothing along
+    the axis undoes; the steps aside (half of δ's lateral part each) turn it back, well
+    inside the 0.05 rad tolerance."""
     row = _row(48)
     assert row["success"] == 1, row["failures"]
     assert row["goal_error_rad"] < 0.01, row["goal_error_rad"]
