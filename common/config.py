@@ -220,8 +220,9 @@ class FsmConfig(Section, kw_only=True):
     correction_step_max: float = 0.02
     """The most one step moves to close an error its nominal displacement cannot scale, m:
     toward the MPC's ``ComCmd.step_offset`` (across the carrying axis in every FSM state,
-    along it in state 1; see :attr:`MpcConfig.step_aside_deadband`), and along the axis in a
-    settling step."""
+    along it in state 1; see :attr:`MpcConfig.step_aside_deadband`), and in states 2-5 along
+    the axis toward closing RP_err where the step's scaled length closes less (a turn's
+    steps, a settling step in place)."""
     settle_rounds_max: int = 3
     """Settling rounds a plan may end with (0: none), each the pair stepping once in place
     with each foot to close the RP_err (state ≠ 1) or the ``step_offset`` that the

@@ -1,5 +1,7 @@
 """Footstep schedule: sim-time shift, FSM modification, collision fallback, hold/resume."""
 
+import msgspec
+import numpy as np
 import pytest
 
 from common.config import FsmConfig
@@ -188,10 +190,11 @@ def test_no_step_offset_leaves_the_plan_as_it_is(offset):
 
 
 def test_back_in_state_1_the_steps_go_to_the_mpcs_offset_not_where_the_fsm_left_them():
-    """Robot 2 lengthens two steps in state 2 (RP_err −4 cm, so the bound does not cut
-    them), then in state 1 its steps go to the MPC's along-axis offset of 1.5 cm, at most
-    ``fsm.correction_step_max`` per step: the FSM's modifications speed the pair back in sync,
-    the feet end where δ puts the real separation."""
+    """Robot 2 lengthens two steps in state 2 (RP_err −4 cm held, so the bound does not cut
+    them) by ``fsm.correction_step_max`` each (more than the scale's 1 cm), then in state 1
+    its steps go to the MPC's along-axis offset of 1.5 cm, at most ``fsm.correction_step_max``
+    per step: the FSM's modifications speed the pair back in sync, the feet end where δ puts
+    the real separation."""
     s = FootstepSchedule(2, CFG, DT)  # robot 2 leads: the pair walks +θ, +x here
     s.load(nominal(robot=2), stamp=0.0)
     target = (0.015, 0.0)  # +x moves robot 2 away from robot 1
@@ -200,13 +203,37 @@ def test_back_in_state_1_the_steps_go_to_the_mpcs_offset_not_where_the_fsm_left_
         s.advance(t, 2, -0.04, target)
         k, t = k + 1, (k + 1) * DT
     fsm_offset = s._offset.copy()
-    assert fsm_offset == pytest.approx([2 * (CFG.step_scale_fast - 1) * LEN, 0.0], abs=1e-9)
+    assert fsm_offset == pytest.approx([2 * CFG.correction_step_max, 0.0], abs=1e-9)
     while t <= CFG.start_delay + 6.5 * STEP + 1e-9:
         s.advance(t, 1, 0.0, target)
         k, t = k + 1, (k + 1) * DT
     assert s._offset == pytest.approx(target, abs=1e-12)
     assert all(f.x - n.x == pytest.approx(target[0]) for f, n in zip(
         s.footsteps()[-2:], nominal(2)[-2:], strict=True))  # fmt: skip
+
+
+def _turning_in_place(robot, n=8):
+    """Steps of a turn on the spot: each foot lands where it stood, only its yaw changes."""
+    return [
+        msgspec.structs.replace(f, x=0.0, yaw=f.yaw + 0.05 * k)
+        for k, f in enumerate(nominal(robot=robot, n=n))
+    ]
+
+
+@pytest.mark.parametrize("robot", [1, 2])
+def test_a_turns_steps_close_rp_err_though_they_have_no_length_along_the_axis_to_scale(robot):
+    """State 4 (1.6 cm too far) on a turn in place: the paper's scales have no step length
+    to change, so the first step moves ``fsm.correction_step_max`` toward the partner, cut
+    to this robot's half of the error, 0.8 cm."""
+    s = FootstepSchedule(robot, CFG, DT)
+    s.load(_turning_in_place(robot), stamp=0.0)
+    t, k = 0.0, 0
+    while t <= CFG.start_delay + 1.5 * STEP + 1e-9:  # step 1 landed, step 2 not yet
+        s.advance(t, 4, 0.016)
+        k, t = k + 1, (k + 1) * DT
+    toward_partner = 1.0 if robot == 1 else -1.0  # robot 1 at −x of robot 2 (θ ≈ 0)
+    assert float(np.hypot(*s._offset)) == pytest.approx(0.008, abs=1e-9)
+    assert s._offset[0] * toward_partner > 0.0079
 
 
 def _plan_end(n=8):

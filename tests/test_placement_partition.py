@@ -172,14 +172,12 @@ def test_the_links_back_the_pair_walks_on_to_the_goal_from_where_it_was_held(
     assert not outside, f"ZMP outside the support polygon after the mend (tick, robot): {outside}"
 
 
-def test_the_zmp_leaves_the_support_polygon_on_one_tick_at_most_through_the_partition(
+def test_the_zmp_stays_in_the_support_polygon_through_the_partition(
     partitioned: Partition,
 ) -> None:
-    """Known, not yet explained: the simulator's lockstep-timeout hold stops both bases at
-    once for the ticks until robot 2's token is lost (zenoh's 10 s lease), and on some runs,
-    one tick after the MPC's first safe-stop command that follows, both robots' measured ZMP
-    is outside the support polygon for that one tick (whether it happens depends on where
-    the wall-clock timeouts fall). Never more: one tick per robot at most."""
+    """Until robot 2's token is lost, its agent's arm commands do not come; the simulator
+    steps on the MPC's CoM commands (its gradual stop) and keeps robot 2's arm targets,
+    rather than stopping both bases at once, which its next command would jerk back from."""
     p = partitioned
     outside = [
         (t.header.tick, i + 1)
@@ -188,8 +186,11 @@ def test_the_zmp_leaves_the_support_polygon_on_one_tick_at_most_through_the_part
         for i, r in enumerate(t.robots)
         if not r.zmp_in_support
     ]
-    per_robot = {r: sum(1 for _, robot in outside if robot == r) for r in (1, 2)}
-    assert max(per_robot.values()) <= 1, f"ZMP outside the support polygon (tick, robot): {outside}"
+    assert not outside, f"ZMP outside the support polygon (tick, robot): {outside}"
+    errors = read_messages(p.run.mcap(), f"{p.run.root}/simulator/error", m.Error)
+    said = [e.reason for e in errors if p.during(e.header.stamp)]
+    assert any("arm_cmd 2" in r and "keep their targets" in r for r in said), said[:5]
+    assert not [r for r in said if "holding still" in r], said[:5]
 
 
 @pytest.fixture(scope="module")

@@ -11,17 +11,19 @@ position is final. A step's support ends when the plan clock reaches its lift-of
 (``t_end``): supports are half-open, [t_start, t_end), as for the simulator's feet
 (:func:`common.footsteps.in_support`). The next unlocked step is modified by the
 synchronization FSM (section 7): its displacement along the carrying axis from the previous
-step is scaled by :func:`services.robot_agent.fsm.step_scale`, and the change is carried
-over to every later step (a cumulative offset), since the aim is to make up the position
-error for good. The central MPC asks for the offset that undoes a slip (``ComCmd.step_offset``:
-half the measured separation offset δ, services/central_mpc/separation.py): in state 1 the
-steps move toward it, at most ``fsm.correction_step_max`` per step, and across the carrying
-axis in every state. So the FSM's modifications close RP_err while it is out of its
-thresholds, and once it is back the feet settle where δ says the real separation of the
-plan is, not where the FSM's steps left them: at rest the CoMs part 1/(1 − a1 − a2) times as
-far as the feet (eqs. 8-9), and RP_err, read during the steps, is no measure of the feet's
-error. Every modified footprint is checked with ``collides`` (the scenario map) and falls
-back to the unmodified step when it collides.
+step is scaled by :func:`services.robot_agent.fsm.step_scale`, by at least
+``fsm.correction_step_max`` toward closing the error (a turn's steps have almost no such
+displacement to scale), and the change is carried over to every later step (a cumulative
+offset), since the aim is to make up the position error for good. The central MPC asks for
+the offset that undoes a slip (``ComCmd.step_offset``: half the measured separation offset
+δ, services/central_mpc/separation.py): in state 1 the steps move toward it, at most
+``fsm.correction_step_max`` per step, and across the carrying axis in every state. So the
+FSM's modifications close RP_err while it is out of its thresholds, and once it is back the
+feet settle where δ says the real separation of the plan is, not where the FSM's steps left
+them: at rest the CoMs part 1/(1 − a1 − a2) times as far as the feet (eqs. 8-9), and RP_err,
+read during the steps, is no measure of the feet's error. Every modified footprint is
+checked with ``collides`` (the scenario map) and falls back to the unmodified step when it
+collides.
 
 A plan ends in settling steps when the pair is out of sync from one tick before its end on
 (the FSM not in state 1, or the ``step_offset`` not yet reached; a late slip shows in
@@ -266,8 +268,9 @@ class FootstepSchedule:
     def _increment(self, k: int, fsm_state: int) -> Array:
         """Offset change of step k, m, world: in state 1, toward the MPC's ``step_offset``
         (:meth:`_stepped_toward`); in states 2-5, (scale − 1) × its displacement along the
-        carrying axis (a settling step: ``fsm.correction_step_max`` toward closing RP_err),
-        and across it toward the ``step_offset`` (:meth:`_stepped_aside`)."""
+        carrying axis, at least ``fsm.correction_step_max`` toward closing RP_err
+        (:meth:`_at_least_a_correction`), and across it toward the ``step_offset``
+        (:meth:`_stepped_aside`)."""
         if k == 0 or k >= len(self._steps):
             return np.zeros(2)
         cur, prev = self._steps[k].nominal, self._steps[k - 1].nominal
@@ -275,12 +278,30 @@ class FootstepSchedule:
         if fsm_state == 1:
             return self._stepped_toward()
         aside = self._stepped_aside(axis)
-        if self._steps[k].settling:
-            direction = math.copysign(1.0, self._need_along(axis)) * self._separating(axis)
-            return self._bounded(self.cfg.correction_step_max * direction, axis) + aside
-        along = float(np.dot([cur.x - prev.x, cur.y - prev.y], axis))
+        # A settling step is in place: it has no displacement of its own to scale.
+        moved = [cur.x - prev.x, cur.y - prev.y]
+        along = 0.0 if self._steps[k].settling else float(np.dot(moved, axis))
         scale = step_scale(fsm_state, self.robot, along, self.cfg)
-        return self._bounded((scale - 1.0) * along * axis, axis) + aside
+        scaled = self._at_least_a_correction((scale - 1.0) * along * axis, axis)
+        return self._bounded(scaled, axis) + aside
+
+    def _at_least_a_correction(self, increment: Array, axis: Array) -> Array:
+        """The FSM's scaled change ``increment`` (m, world, along ``axis``), or
+        ``fsm.correction_step_max`` toward closing this robot's half of RP_err where that
+        closes more (:meth:`_bounded` then cuts either to what is needed).
+
+        The paper's scales change a step's length along the carrying axis, so a step with
+        little of it — a turn's, whose feet mostly rotate, or a settling step in place — has
+        almost nothing to change, and RP_err would wait for the walk to straighten out while
+        the coupled model's rest gain (eqs. 8-9) grows it past the next threshold. RP_err
+        unknown: the scaled change alone.
+        """
+        if self._rp_err is None:
+            return increment
+        closing = math.copysign(1.0, self._need_along(axis)) * self._separating(axis)
+        if float(np.dot(increment, closing)) >= self.cfg.correction_step_max:
+            return increment
+        return self.cfg.correction_step_max * closing
 
     def _separating(self, axis: Array) -> Array:
         """The direction in which this robot's foot moving adds to the pair's separation."""

@@ -8,8 +8,11 @@ sensor dropout) and ``<root>/sim/truth``, then collects the commands of tick k â
 and steps the physics to k + 1.
 
 - **Lockstep** (default): waits for every command of tick k from every live producer (by
-  liveliness token). If one does not come within ``sim.lockstep_timeout_s`` the robots hold
-  still for that tick and the reason goes to ``<root>/simulator/error``. Before tick 0 it
+  liveliness token). If a CoM command does not come within ``sim.lockstep_timeout_s`` the
+  robots hold still for that tick (the bases' watchdog); an arm command that does not come
+  leaves that robot's arms on their last targets and its feet on their last footsteps, and
+  the tick steps on the CoM commands. Either way the reason goes to
+  ``<root>/simulator/error``. Before tick 0 it
   waits for the MPC and both agents to be alive, and with ``--wait-for-plan`` for the
   planner's footsteps, so that a run is the same every time. A robot whose agent's token is
   gone finishes the step it is in and takes no other (:meth:`World.end_steps`); once the
@@ -303,7 +306,7 @@ class SimService:
                 if delay > 0:
                     time.sleep(delay)
                 next_deadline += T
-            elif missing and not ready:
+            elif missing and not ready and _bases_uncommanded(missing):
                 self.svc.reject(
                     self.svc.keys.clock,
                     b"",
@@ -311,6 +314,13 @@ class SimService:
                 )
                 self.world.hold()
             else:
+                if missing and not ready:
+                    self.svc.reject(
+                        self.svc.keys.clock,
+                        b"",
+                        f"tick {tick}: no {', '.join(missing)} within {timeout} s; "
+                        "the arms keep their targets, the feet their footsteps",
+                    )
                 self._step(com, arm, steps)
             self.svc.counters["ticks"] += 1
             if self.viewer is not None:
@@ -334,6 +344,19 @@ class SimService:
             lat = np.fromiter(self.latencies_us, float)
             self.svc.counters["latency_p50_us"] = int(np.percentile(lat, 50))
             self.svc.counters["latency_p99_us"] = int(np.percentile(lat, 99))
+
+
+def _bases_uncommanded(missing: list[str]) -> bool:
+    """Whether the commands still ``missing`` (from :meth:`SimService._expected`) leave a
+    base without its tick's CoM command, which makes the world hold (the bases' watchdog).
+
+    A missing arm command alone does not: the robot's arm servos keep their last targets and
+    its legs the last footsteps, as a robot's do whose agent went silent, while the MPC,
+    still commanding, brings the CoMs to rest along its own gradual stop. Holding the bases
+    at once there would stop them where the MPC's state, which went on, does not have them,
+    and its next command would jerk them back (the measured ZMP out of support).
+    """
+    return any(item.startswith("com_cmd") for item in missing)
 
 
 def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.ArgumentParser:
