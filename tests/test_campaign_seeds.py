@@ -41,3 +41,14 @@ def test_slips_across_the_axis_under_a_heavy_unknown_load_end_on_heading_trial_4
     row = _row(48)
     assert row["success"] == 1, row["failures"]
     assert row["goal_error_rad"] < 0.01, row["goal_error_rad"]
+
+
+@pytest.mark.timeout(900)
+def test_a_sensor_dropout_is_not_read_as_a_position_error_trial_226() -> None:
+    """Robot 1's sensors drop out for 4 ticks mid-walk (one more than ``mpc.stale_ticks``).
+    The MPC feeds each state's reading once, so the state read again over the dropout is
+    not compared with a state predicted ticks later; the CoM command does not jump back and
+    forth, and the measured ZMP stays inside the support polygon on every tick."""
+    row = _row(226)
+    assert row["success"] == 1, row["failures"]
+    assert (row["zmp_in_support_1"], row["zmp_in_support_2"]) == (1.0, 1.0)

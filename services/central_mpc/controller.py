@@ -66,6 +66,11 @@ class _RobotState:
     acc: Array
 
 
+def _planar(com: npt.ArrayLike | None) -> Array | None:
+    """A reading's x, y (m), or None for no reading."""
+    return None if com is None else np.asarray(com, dtype=float)[:2]
+
+
 def _yaws(theta: float) -> tuple[float, float]:
     return wrap_angle(theta), wrap_angle(theta + math.pi)
 
@@ -154,15 +159,25 @@ class CentralMpc:
     # -- state -------------------------------------------------------------------------------
 
     def _update_state(
-        self, measured: Sequence[Array], measured_vel: Sequence[Array | None], t: float
+        self, measured: Sequence[Array | None], measured_vel: Sequence[Array | None], t: float
     ) -> list[_RobotState]:
+        """Each robot's reading (x, y, m, world; None: no new one) into its state.
+
+        A reading is compared with the state predicted for now, so one that is not new (a
+        robot whose sensors dropped out, read again) would show the robot's motion since
+        it was taken as a sudden position error; such a robot's state predicts on.
+        """
         if self._state is None:
+            if any(c is None for c in measured):
+                raise ValueError("the first state needs both robots' readings")
             self._state = [
                 _RobotState(m.copy(), np.zeros(2) if v is None else v.copy(), np.zeros(2))
-                for m, v in zip(measured, measured_vel, strict=True)
+                for m, v in zip(measured, measured_vel, strict=True)  # type: ignore[union-attr]
             ]
             return self._state
         for i, (m, v) in enumerate(zip(measured, measured_vel, strict=True)):
+            if m is None:
+                continue
             s = self._state[i]
             if self.cfg.measured_feedback:
                 s.pos = m.copy()
@@ -186,8 +201,8 @@ class CentralMpc:
 
     def step(
         self,
-        com1: npt.ArrayLike,
-        com2: npt.ArrayLike,
+        com1: npt.ArrayLike | None,
+        com2: npt.ArrayLike | None,
         footsteps1: Sequence[msg.Footstep],
         footsteps2: Sequence[msg.Footstep],
         mass: float,
@@ -196,7 +211,8 @@ class CentralMpc:
         com_vel2: npt.ArrayLike | None = None,
         object_poses: tuple[Pose2 | None, Pose2 | None] | None = None,
     ) -> ControlOutput:
-        """One tick: CoMs (x, y[, yaw], m, rad, world), footsteps, carried mass (kg), sim time.
+        """One tick: CoMs (x, y[, yaw], m, rad, world; None: no new reading of that robot, its
+        state predicts on), footsteps, carried mass (kg), sim time.
 
         ``object_poses``: the table's pose in each robot's torso frame (eq. 21,
         ``RobotState.object_pose``), from which the torsos' real separation updates δ
@@ -206,12 +222,12 @@ class CentralMpc:
         ``plan.status`` names the failure.
         """
         t_start = time.perf_counter()
-        measured = [np.asarray(com1, dtype=float)[:2], np.asarray(com2, dtype=float)[:2]]
+        measured = _planar(com1), _planar(com2)
         vels = [None if v is None else np.asarray(v, dtype=float)[:2] for v in (com_vel1, com_vel2)]
         states = self._update_state(measured, vels, t)
         if object_poses is not None and None not in object_poses:
             d = states[1].pos - states[0].pos - self.separation.delta
-            own = np.asarray(com1, dtype=float)
+            own = np.asarray([] if com1 is None else com1, dtype=float)
             yaw1 = float(own[2]) if own.size > 2 else math.atan2(d[1], d[0])
             measured = measured_separation(object_poses, yaw1)  # type: ignore[arg-type]
             self.separation.update(states[1].pos - states[0].pos, measured)
@@ -332,8 +348,8 @@ class CentralMpc:
 
     def stand(
         self,
-        com1: npt.ArrayLike,
-        com2: npt.ArrayLike,
+        com1: npt.ArrayLike | None,
+        com2: npt.ArrayLike | None,
         t: float,
         *,
         safe_stop: bool = False,
@@ -342,17 +358,17 @@ class CentralMpc:
         """No footsteps to walk: hold both CoMs from where the MPC's state has them
         (:meth:`hold`: moving, they come to rest first).
 
-        The measured CoMs (x, y, m, world) at sim time ``t`` (s) go through the state update
-        of :meth:`step`: the first becomes the state, later ones feed the drift estimate (or
-        a detected jump moves the state). So a walk that follows starts from where the robots
-        stood, as its own prediction: starting it from a fresh reading would step the
-        commanded CoMs by that reading's noise (``sim.odometry_noise``, 2 mm per axis) and,
-        after a walk, by the odometry drift. ``safe_stop`` marks the commands (a user stop).
-        ``mass`` (kg), the carried-mass estimate, updates the models as :meth:`step` does,
-        so a standing pair's :attr:`rest_delta_xc` follows the load it holds.
+        The measured CoMs (x, y, m, world; None: no new reading) at sim time ``t`` (s) go
+        through the state update of :meth:`step`: the first becomes the state, later ones
+        feed the drift estimate (or a detected jump moves the state). So a walk that follows
+        starts from where the robots stood, as its own prediction: starting it from a fresh
+        reading would step the commanded CoMs by that reading's noise
+        (``sim.odometry_noise``, 2 mm per axis) and, after a walk, by the odometry drift.
+        ``safe_stop`` marks the commands (a user stop). ``mass`` (kg), the carried-mass
+        estimate, updates the models as :meth:`step` does, so a standing pair's
+        :attr:`rest_delta_xc` follows the load it holds.
         """
-        measured = [np.asarray(c, dtype=float)[:2] for c in (com1, com2)]
-        self._update_state(measured, [None, None], t)
+        self._update_state([_planar(com1), _planar(com2)], [None, None], t)
         if mass is not None:
             self.sagittal.set_mass(mass)
             self.lateral.set_mass(mass)

@@ -20,6 +20,14 @@ the pair does and does it:
   it continues from those references (:meth:`CentralMpc.start_from_references`), not from
   the odometry, which drifts each robot its own way while walking.
 
+Each robot's reading (its state's CoM and table pose) feeds the MPC's state once: a tick
+that reads a state already fed (the robot's sensors dropped out for a tick or more, within
+``mpc.stale_ticks``; the second tick of a run, which reads the first's states again) passes
+none for that robot, whose state then predicts on. Fed again, the reading would be compared
+with a state predicted ticks later, and the robot's walk since then would show as a sudden
+position error: the commanded CoM jumps back, and on the next new reading forward, and the
+measured ZMP leaves the support polygon on those ticks.
+
 A hold keeps the MPC's state, so control resumes from where the pair was held; re-reading
 the odometry every held tick would make the robots chase their own estimate. Every hold is
 a typed :class:`SafeStop`. An episode runs from a hold to the next walk or stand; its first
@@ -93,6 +101,8 @@ class Supervisor:
         """The commands of the last hold, until control runs again."""
         self.episode: SafeStop | None = None
         """The stop the last hold reported, until a walk or a stand ends it."""
+        self._fed: dict[int, int] = {}
+        """Each robot's tick of the newest state whose reading fed the MPC's state."""
 
     def tick(
         self,
@@ -109,23 +119,23 @@ class Supervisor:
         user = next((s.stop_requested for s in states.values() if s.stop_requested), "")
         if fault is None and not (footsteps.get(1) and footsteps.get(2)):
             self.held = None
-            commands = self.mpc.stand(
-                states[1].com, states[2].com, stamp, mass=_carried_mass(states)
-            )
+            com1, com2 = self._new_reading(states[1]), self._new_reading(states[2])
+            commands = self.mpc.stand(com1, com2, stamp, mass=_carried_mass(states))
             resumed, self.episode = self.episode, None
             return TickControl("stand", commands, resumed=resumed, took_over=took_over)
         if fault is None and not user:
             s1, s2 = states[1], states[2]
+            com1, com2 = self._new_reading(s1), self._new_reading(s2)
             out = self.mpc.step(
-                s1.com,
-                s2.com,
+                com1,
+                com2,
                 footsteps[1],
                 footsteps[2],
                 _carried_mass(states),
                 stamp,
-                s1.com_vel,
-                s2.com_vel,
-                _pose(s1.object_pose, s2.object_pose),
+                None if com1 is None else s1.com_vel,
+                None if com2 is None else s2.com_vel,
+                _pose(s1.object_pose, s2.object_pose) if None not in (com1, com2) else None,
             )
             self.held = None
             if not out.plan.safe_stop and _finite(out.commands):
@@ -158,6 +168,14 @@ class Supervisor:
                 return SafeStop("stale", i, f"robot {i} silent for {silent} ticks")
         return None
 
+    def _new_reading(self, state: m.RobotState) -> list[float] | None:
+        """``state``'s CoM reading if no tick fed it to the MPC's state yet (it is fed now),
+        else None."""
+        if state.header.tick <= self._fed.get(state.robot, -1):
+            return None
+        self._fed[state.robot] = state.header.tick
+        return state.com
+
     def _take_over(self, states: dict[int, m.RobotState]) -> tuple[list[float], list[float]] | None:
         """A fresh controller with robots whose bases hold CoM references: start from them.
         At a run's start the bases hold none yet, and the first readings start the state."""
@@ -180,8 +198,9 @@ class Supervisor:
         stop, from where the MPC's state has them (a user stop first feeds the readings,
         which are both in, to the state as a stand does)."""
         if stop.kind == "user":
+            com1, com2 = self._new_reading(states[1]), self._new_reading(states[2])
             self.held = self.mpc.stand(
-                states[1].com, states[2].com, stamp, safe_stop=True, mass=_carried_mass(states)
+                com1, com2, stamp, safe_stop=True, mass=_carried_mass(states)
             )
         elif self.mpc.has_state:
             self.held = self.mpc.hold()
