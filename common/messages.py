@@ -211,7 +211,8 @@ class Sensors(Message, kw_only=True):
     before the first one."""
     steps_ended: bool = False
     """The robot takes no step its agent published: its agent went silent (its liveliness
-    token gone), so it finished the step it was in and stands, until new footsteps come."""
+    token gone, or no arm command within ``sim.lockstep_timeout_s``), so it finished the step
+    it was in and stands, until new footsteps come."""
 
 
 class RobotTruth(Message, kw_only=True):

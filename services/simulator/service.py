@@ -10,9 +10,9 @@ and steps the physics to k + 1.
 - **Lockstep** (default): waits for every command of tick k from every live producer (by
   liveliness token). If a CoM command does not come within ``sim.lockstep_timeout_s`` the
   robots hold still for that tick (the bases' watchdog); an arm command that does not come
-  leaves that robot's arms on their last targets and its feet on their last footsteps, and
-  the tick steps on the CoM commands. Either way the reason goes to
-  ``<root>/simulator/error``. Before tick 0 it
+  leaves that robot's arms on their last targets, and the robot finishes the step it is in
+  and takes no other (as when its agent's token goes), while the tick steps on the CoM
+  commands. Either way the reason goes to ``<root>/simulator/error``. Before tick 0 it
   waits for the MPC and both agents to be alive, and with ``--wait-for-plan`` for the
   planner's footsteps, so that a run is the same every time. A robot whose agent's token is
   gone finishes the step it is in and takes no other (:meth:`World.end_steps`); once the
@@ -40,6 +40,7 @@ import queue
 import threading
 import time
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 
@@ -59,6 +60,10 @@ tokens vanished with it; past it, it ticks with those that are back."""
 BUS_CONFIRM_S = 0.2
 """Wall seconds between a producer's token vanishing and the check of whether the router
 went with it (both come from the same closed connection, in no fixed order)."""
+Missing = tuple[Literal["com_cmd", "arm_cmd"], int]
+"""A command of the tick not yet in: its kind and its robot."""
+
+
 FAULTS: dict[str, type[m.Message]] = {
     "slip": m.SlipCmd,
     "push": m.PushCmd,
@@ -166,15 +171,15 @@ class SimService:
 
     # -- ticking (main thread) ---------------------------------------------------------------
 
-    def _expected(self, tick: int, sensing: dict[int, bool]) -> list[str]:
+    def _expected(self, tick: int, sensing: dict[int, bool]) -> list[Missing]:
         """The commands of ``tick`` still missing from live producers."""
-        missing = []
+        missing: list[Missing] = []
         if self._alive["central_mpc"]:
-            missing += [f"com_cmd {i}" for i in (1, 2) if self._tick_of(self._com.get(i)) < tick]
+            missing += [("com_cmd", i) for i in (1, 2) if self._tick_of(self._com.get(i)) < tick]
         for i in (1, 2):
             live = self._alive[f"robot_agent.{i}"] and sensing[i]
             if live and self._tick_of(self._arm.get(i)) < tick:
-                missing.append(f"arm_cmd {i}")
+                missing.append(("arm_cmd", i))
         return missing
 
     def _wait_commands(self, tick: int, sensing: dict[int, bool], timeout: float) -> bool:
@@ -286,6 +291,10 @@ class SimService:
                         ready = self._wait_commands(tick, sensing, timeout)
                     self._vanished.clear()
                 missing = self._expected(tick, sensing)
+                if missing and not ready and not self.realtime:
+                    # An agent silent past the timeout: its robot finishes the step it is in
+                    # and takes no other, as when the agent's token goes (see on_alive).
+                    self._steps_lost |= {robot for kind, robot in missing if kind == "arm_cmd"}
                 for robot in self._steps_lost:
                     self._steps.pop(robot, None)
                     self.world.end_steps(robot)
@@ -310,7 +319,7 @@ class SimService:
                 self.svc.reject(
                     self.svc.keys.clock,
                     b"",
-                    f"tick {tick}: no {', '.join(missing)} within {timeout} s; holding still",
+                    f"tick {tick}: no {_named(missing)} within {timeout} s; holding still",
                 )
                 self.world.hold()
             else:
@@ -318,8 +327,8 @@ class SimService:
                     self.svc.reject(
                         self.svc.keys.clock,
                         b"",
-                        f"tick {tick}: no {', '.join(missing)} within {timeout} s; "
-                        "the arms keep their targets, the feet their footsteps",
+                        f"tick {tick}: no {_named(missing)} within {timeout} s; its robot's "
+                        "arms keep their targets and it takes no new step",
                     )
                 self._step(com, arm, steps)
             self.svc.counters["ticks"] += 1
@@ -346,17 +355,21 @@ class SimService:
             self.svc.counters["latency_p99_us"] = int(np.percentile(lat, 99))
 
 
-def _bases_uncommanded(missing: list[str]) -> bool:
+def _named(missing: list[Missing]) -> str:
+    return ", ".join(f"{kind} {robot}" for kind, robot in missing)
+
+
+def _bases_uncommanded(missing: list[Missing]) -> bool:
     """Whether the commands still ``missing`` (from :meth:`SimService._expected`) leave a
     base without its tick's CoM command, which makes the world hold (the bases' watchdog).
 
-    A missing arm command alone does not: the robot's arm servos keep their last targets and
-    its legs the last footsteps, as a robot's do whose agent went silent, while the MPC,
-    still commanding, brings the CoMs to rest along its own gradual stop. Holding the bases
-    at once there would stop them where the MPC's state, which went on, does not have them,
-    and its next command would jerk them back (the measured ZMP out of support).
+    A missing arm command alone does not: that robot's arm servos keep their last targets
+    and it finishes the step it is in (its agent went silent), while the MPC, still
+    commanding, brings the CoMs to rest along its own gradual stop. Holding the bases at
+    once there would stop them where the MPC's state, which goes on, does not have them, and
+    its next command would jerk them back (the measured ZMP out of support).
     """
-    return any(item.startswith("com_cmd") for item in missing)
+    return any(kind == "com_cmd" for kind, _ in missing)
 
 
 def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.ArgumentParser:
