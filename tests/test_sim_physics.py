@@ -152,3 +152,39 @@ def test_settled_bases_rest_on_the_reference_their_sensors_report():
     reference = world.sensors(1).com_reference
     com = world.truth().robots[0].com
     assert math.hypot(com[0] - reference[0], com[1] - reference[1]) < 1e-3
+
+
+def test_the_watchdog_hold_brakes_a_moving_base_on_its_servo_without_a_jump():
+    """Both bases at their peak speed (6 cm in 3 s, a cosine profile: 3.1 cm/s) when the
+    commands stop (``SimWorld.hold``, a lockstep timeout): each brakes on its own servo
+    from the same force, so the deceleration peaks near ω·v/e, under a fifth of stopping at
+    once (2ζω·v), and the measured ZMP stays inside the support polygon."""
+    world = default_world()
+    poses = start_poses(world)
+    D, Tm = 0.06, 3.0
+    while world.time + world.T <= Tm / 2:  # accelerate to the profile's peak speed
+        t = world.time + world.T
+        s = 0.5 * (1 - math.cos(math.pi * t / Tm))
+        ds = 0.5 * math.pi / Tm * math.sin(math.pi * t / Tm)
+        dds = 0.5 * (math.pi / Tm) ** 2 * math.cos(math.pi * t / Tm)
+        world.step(
+            {
+                r: com_cmd(
+                    world, r, poses[r][0] + D * s, poses[r][1], poses[r][2], vx=D * ds, ax=D * dds
+                )
+                for r in (1, 2)
+            }
+        )
+    v = abs(world.truth().robots[0].com_vel[0])
+    assert v == pytest.approx(0.5 * math.pi * D / Tm, rel=0.05)
+    braking = []
+    for _ in range(30):
+        world.hold()
+        truth = world.truth()
+        assert all(rt.zmp_in_support for rt in truth.robots), world.tick
+        braking.append(max(abs(rt.com_acc[0]) for rt in truth.robots))
+    sim = world.scenario.sim
+    w = sim.com_bandwidth
+    assert max(braking) <= 1.25 * w * v / math.e, braking
+    assert max(braking) < 0.2 * 2 * sim.com_damping_ratio * w * v
+    assert abs(world.truth().robots[0].com_vel[0]) < 0.05 * v  # at rest within half a second

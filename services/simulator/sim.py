@@ -169,20 +169,15 @@ class SimWorld:
         self._advance()
 
     def settle_references(self) -> None:
-        """Each base's CoM reference moves to where its PD settles under the last command's
-        velocity and acceleration feed-forward (``com + a/ω² + 2ζ·v/ω``, m), and those become
-        zero: the same forces at the tick's end, the same braking, but a reference the base
-        comes to rest on (what a base does whose commander, the MPC, is gone).
+        """Each base comes to rest on its own (:meth:`RobotState.come_to_rest`): what a base
+        does whose commander, the MPC, is gone.
 
         The base then rests on the reference it reports (``Sensors.com_reference``), which is
         where a restarted MPC continues from.
         """
-        sim = self.scenario.sim
-        w, zeta = sim.com_bandwidth, sim.com_damping_ratio
+        w, zeta = self.scenario.sim.com_bandwidth, self.scenario.sim.com_damping_ratio
         for st in self._robots.values():
-            st.com_ref = st.com_ref + st.com_acc / (w * w) + 2.0 * zeta * st.com_vel / w
-            st.com_vel = np.zeros(2)
-            st.com_acc = np.zeros(2)
+            st.come_to_rest(w, zeta)
 
     def end_steps(self, robot: int) -> None:
         """Robot ``robot``'s agent is gone: it finishes the step it is in (a foot in the air
@@ -194,27 +189,26 @@ class SimWorld:
     def hold(self) -> None:
         """One tick with both robots holding still (commands timed out).
 
-        At the first hold() after a command, each CoM reference becomes the current torso
-        position (zero velocity and acceleration) and the feet stay where they are, in
-        contact; later hold() calls keep that reference. The arms keep their targets.
+        At the first hold() after a command, each base comes to rest on its own
+        (:meth:`RobotState.come_to_rest`: the reference its PD settles on under the last
+        command, with no feed-forward) and the feet stay where they are, in contact; later
+        hold() calls keep that reference. The arms keep their targets.
 
-        The base stops at once, not along the MPC's gradual stop: this is the hardware's
-        own watchdog, for a tick whose commander said nothing for ``sim.lockstep_timeout_s``.
-        A base knows no controller state or trajectory to brake along, and a simulator that
-        invented one would be a controller in the hardware, which no real base has. The
-        controllers' holds, which run first whenever a controller is alive, are the gradual
-        ones (``services/central_mpc/stop.py``).
+        This is the hardware's own watchdog, for a tick whose commander said nothing for
+        ``sim.lockstep_timeout_s``: a controlled stop with the base's own servo and its last
+        setpoint, nothing more (a base knows no trajectory to brake along). Stopping at once
+        instead (the reference on the torso, zero velocity) would decelerate a CoM walking
+        at v by 2ζω·v in one tick, 1.8 m/s² at 0.03 m/s, and the measured ZMP (eq. 10) would
+        leave the support polygon; the settled reference brakes from the same force, peaking
+        at ω·v/e. The controllers' holds, which run first whenever a controller is alive, are
+        the gradual ones (``services/central_mpc/stop.py``).
         """
-        for robot, st in self._robots.items():
+        w, zeta = self.scenario.sim.com_bandwidth, self.scenario.sim.com_damping_ratio
+        for st in self._robots.values():
             if st.held:
                 continue  # keep the reference taken when the hold began (no creeping)
             st.held = True
-            ri = self.index.robots[robot]
-            q = self.data.qpos[ri.base_qpos]
-            st.com_ref = np.array(q[:2]) - st.slip_offset
-            st.com_vel = np.zeros(2)
-            st.com_acc = np.zeros(2)
-            st.yaw_ref = float(q[2])
+            st.come_to_rest(w, zeta)
             st.rest = feet_in_own_frame(st)
             st.steps = {"left": [], "right": []}
         self._advance()
