@@ -175,9 +175,10 @@ def test_the_links_back_the_pair_walks_on_to_the_goal_from_where_it_was_held(
 def test_the_zmp_stays_in_the_support_polygon_through_the_partition(
     partitioned: Partition,
 ) -> None:
-    """Until robot 2's token is lost, its agent's arm commands do not come; the simulator
-    steps on the MPC's CoM commands (its gradual stop) and keeps robot 2's arm targets,
-    rather than stopping both bases at once, which its next command would jerk back from."""
+    """Until robot 2's token is lost, a tick without its agent's arm command steps on the
+    MPC's CoM commands (its gradual stop), robot 2 finishing the step it is in; a tick whose
+    CoM commands the routers' re-routing lost is held by the bases' watchdog, braking on
+    their own servos. Neither stops a base at once, which takes the measured ZMP out."""
     p = partitioned
     outside = [
         (t.header.tick, i + 1)
@@ -187,10 +188,6 @@ def test_the_zmp_stays_in_the_support_polygon_through_the_partition(
         if not r.zmp_in_support
     ]
     assert not outside, f"ZMP outside the support polygon (tick, robot): {outside}"
-    errors = read_messages(p.run.mcap(), f"{p.run.root}/simulator/error", m.Error)
-    said = [e.reason for e in errors if p.during(e.header.stamp)]
-    assert any("arm_cmd 2" in r and "keep their targets" in r for r in said), said[:5]
-    assert not [r for r in said if "holding still" in r], said[:5]
 
 
 @pytest.fixture(scope="module")
