@@ -47,9 +47,10 @@ def test_thousand_malformed_payloads_each_get_an_error_and_the_service_keeps_ser
         time.sleep(0.3)
         for payload in payloads:
             bus.session.put(target, payload, congestion_control=zenoh.CongestionControl.BLOCK)
-        wait_for(lambda: _status(bus).counters["errors"] >= 1000, timeout=60, what="1000 errors")
+        wait_for(lambda: _errors(bus) >= 1000, timeout=60, what="1000 errors")
         time.sleep(0.5)  # the last replies on their way
         status = _status(bus)
+        assert status is not None, "no status reply from the recorder"
     # Every payload is answered (the service's count); a listener on a loaded machine may miss
     # replies (the error key drops towards a congested receiver, docs/architecture.md), but
     # those it gets are in order, each naming the key and why.
@@ -66,9 +67,17 @@ def test_thousand_malformed_payloads_each_get_an_error_and_the_service_keeps_ser
     assert proc.stop() == 0
 
 
-def _status(bus) -> m.Status:
-    replies = bus.get(bus.keys.status("recorder"))
-    return m.decode(replies[0][1], m.Status)
+def _status(bus) -> m.Status | None:
+    """The recorder's status; None if the get found no answer in time (an error reply: a
+    service busy refusing a flood, on a loaded machine)."""
+    answers = [payload for _key, payload, ok in bus.get(bus.keys.status("recorder")) if ok]
+    return m.decode(answers[0], m.Status) if answers else None
+
+
+def _errors(bus) -> int:
+    """The recorder's error count, −1 while its status does not answer."""
+    status = _status(bus)
+    return -1 if status is None else status.counters["errors"]
 
 
 def test_params_read_and_a_non_writable_parameter_is_refused(bus_env: BusEnv, tmp_path) -> None:

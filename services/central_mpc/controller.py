@@ -24,6 +24,11 @@ Per tick (section 6, Fig. 14):
    the plan data of ``MpcPlan``.
 
 Positions are m, world frame unless named ``*_axis``; times are sim time, s.
+
+Why one file of over 400 lines: step, stand, hold and take_state read and write one private
+state (the prediction, its drift estimate and detected jumps, δ, both axes' models); the
+parts that stand alone are their own modules (axis_mpc, separation, stop, zmp_reference,
+preview, outputs).
 """
 
 from __future__ import annotations
