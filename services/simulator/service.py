@@ -11,8 +11,9 @@ and steps the physics to k + 1.
   liveliness token). If a CoM command does not come within ``sim.lockstep_timeout_s`` the
   robots hold still for that tick (the bases' watchdog); an arm command that does not come
   leaves that robot's arms on their last targets, and the robot finishes the step it is in
-  and takes no other (as when its agent's token goes), while the tick steps on the CoM
-  commands. Either way the reason goes to ``<root>/simulator/error``. Before tick 0 it
+  and takes no other, while the tick steps on the CoM commands
+  (:mod:`services.simulator.timeout`). Either way the reason goes to
+  ``<root>/simulator/error``. Before tick 0 it
   waits for the MPC and both agents to be alive, and with ``--wait-for-plan`` for the
   planner's footsteps, so that a run is the same every time. A robot whose agent's token is
   gone finishes the step it is in and takes no other (:meth:`World.end_steps`); once the
@@ -40,7 +41,6 @@ import queue
 import threading
 import time
 from pathlib import Path
-from typing import Literal
 
 import numpy as np
 
@@ -49,8 +49,10 @@ from common import messages as m
 from common.errors import Rejected
 from common.runtime import Service
 from services.simulator import faults
+from services.simulator import timeout as timeout_rule
 from services.simulator.commands import check_tick
 from services.simulator.sim import SimWorld
+from services.simulator.timeout import Missing
 from services.simulator.world import World, make_world
 
 PRODUCERS = ("central_mpc", "robot_agent.1", "robot_agent.2")
@@ -60,8 +62,6 @@ tokens vanished with it; past it, it ticks with those that are back."""
 BUS_CONFIRM_S = 0.2
 """Wall seconds between a producer's token vanishing and the check of whether the router
 went with it (both come from the same closed connection, in no fixed order)."""
-Missing = tuple[Literal["com_cmd", "arm_cmd"], int]
-"""A command of the tick not yet in: its kind and its robot."""
 
 
 FAULTS: dict[str, type[m.Message]] = {
@@ -292,9 +292,7 @@ class SimService:
                     self._vanished.clear()
                 missing = self._expected(tick, sensing)
                 if missing and not ready and not self.realtime:
-                    # An agent silent past the timeout: its robot finishes the step it is in
-                    # and takes no other, as when the agent's token goes (see on_alive).
-                    self._steps_lost |= {robot for kind, robot in missing if kind == "arm_cmd"}
+                    self._steps_lost |= timeout_rule.silent_agents(missing)
                 for robot in self._steps_lost:
                     self._steps.pop(robot, None)
                     self.world.end_steps(robot)
@@ -309,17 +307,18 @@ class SimService:
                 self.latencies_us.append((time.perf_counter() - t_sent) * 1e6)
             if not self.svc.running:
                 break
+            said = timeout_rule.described(missing)
             if self.realtime:
                 self._step(com, arm, steps)
                 delay = next_deadline - time.monotonic()
                 if delay > 0:
                     time.sleep(delay)
                 next_deadline += T
-            elif missing and not ready and _bases_uncommanded(missing):
+            elif missing and not ready and timeout_rule.bases_uncommanded(missing):
                 self.svc.reject(
                     self.svc.keys.clock,
                     b"",
-                    f"tick {tick}: no {_named(missing)} within {timeout} s; holding still",
+                    f"tick {tick}: no {said} within {timeout} s; holding still",
                 )
                 self.world.hold()
             else:
@@ -327,8 +326,8 @@ class SimService:
                     self.svc.reject(
                         self.svc.keys.clock,
                         b"",
-                        f"tick {tick}: no {_named(missing)} within {timeout} s; its robot's "
-                        "arms keep their targets and it takes no new step",
+                        f"tick {tick}: no {said} within {timeout} s; its robot's arms keep "
+                        "their targets and it takes no new step",
                     )
                 self._step(com, arm, steps)
             self.svc.counters["ticks"] += 1
@@ -353,23 +352,6 @@ class SimService:
             lat = np.fromiter(self.latencies_us, float)
             self.svc.counters["latency_p50_us"] = int(np.percentile(lat, 50))
             self.svc.counters["latency_p99_us"] = int(np.percentile(lat, 99))
-
-
-def _named(missing: list[Missing]) -> str:
-    return ", ".join(f"{kind} {robot}" for kind, robot in missing)
-
-
-def _bases_uncommanded(missing: list[Missing]) -> bool:
-    """Whether the commands still ``missing`` (from :meth:`SimService._expected`) leave a
-    base without its tick's CoM command, which makes the world hold (the bases' watchdog).
-
-    A missing arm command alone does not: that robot's arm servos keep their last targets
-    and it finishes the step it is in (its agent went silent), while the MPC, still
-    commanding, brings the CoMs to rest along its own gradual stop. Holding the bases at
-    once there would stop them where the MPC's state, which goes on, does not have them, and
-    its next command would jerk them back (the measured ZMP out of support).
-    """
-    return any(kind == "com_cmd" for kind, _ in missing)
 
 
 def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.ArgumentParser:
