@@ -62,8 +62,6 @@ tokens vanished with it; past it, it ticks with those that are back."""
 BUS_CONFIRM_S = 0.2
 """Wall seconds between a producer's token vanishing and the check of whether the router
 went with it (both come from the same closed connection, in no fixed order)."""
-
-
 FAULTS: dict[str, type[m.Message]] = {
     "slip": m.SlipCmd,
     "push": m.PushCmd,
@@ -291,7 +289,8 @@ class SimService:
                         ready = self._wait_commands(tick, sensing, timeout)
                     self._vanished.clear()
                 missing = self._expected(tick, sensing)
-                if missing and not ready and not self.realtime:
+                timed_out = bool(missing) and not ready and not self.realtime
+                if timed_out:
                     self._steps_lost |= timeout_rule.silent_agents(missing)
                 for robot in self._steps_lost:
                     self._steps.pop(robot, None)
@@ -307,28 +306,24 @@ class SimService:
                 self.latencies_us.append((time.perf_counter() - t_sent) * 1e6)
             if not self.svc.running:
                 break
-            said = timeout_rule.described(missing)
             if self.realtime:
                 self._step(com, arm, steps)
                 delay = next_deadline - time.monotonic()
                 if delay > 0:
                     time.sleep(delay)
                 next_deadline += T
-            elif missing and not ready and timeout_rule.bases_uncommanded(missing):
+            elif timed_out:
                 self.svc.reject(
                     self.svc.keys.clock,
                     b"",
-                    f"tick {tick}: no {said} within {timeout} s; holding still",
+                    f"tick {tick}: no {timeout_rule.described(missing)} within {timeout} s; "
+                    f"{timeout_rule.consequence(missing)}",
                 )
-                self.world.hold()
+                if timeout_rule.bases_uncommanded(missing):
+                    self.world.hold()
+                else:
+                    self._step(com, arm, steps)
             else:
-                if missing and not ready:
-                    self.svc.reject(
-                        self.svc.keys.clock,
-                        b"",
-                        f"tick {tick}: no {said} within {timeout} s; its robot's arms keep "
-                        "their targets and it takes no new step",
-                    )
                 self._step(com, arm, steps)
             self.svc.counters["ticks"] += 1
             if self.viewer is not None:

@@ -175,9 +175,8 @@ class SimWorld:
         The base then rests on the reference it reports (``Sensors.com_reference``), which is
         where a restarted MPC continues from.
         """
-        w, zeta = self.scenario.sim.com_bandwidth, self.scenario.sim.com_damping_ratio
         for st in self._robots.values():
-            st.come_to_rest(w, zeta)
+            st.come_to_rest(self.scenario.sim)
 
     def end_steps(self, robot: int) -> None:
         """Robot ``robot``'s agent is gone: it finishes the step it is in (a foot in the air
@@ -203,12 +202,11 @@ class SimWorld:
         at ω·v/e. The controllers' holds, which run first whenever a controller is alive, are
         the gradual ones (``services/central_mpc/stop.py``).
         """
-        w, zeta = self.scenario.sim.com_bandwidth, self.scenario.sim.com_damping_ratio
         for st in self._robots.values():
             if st.held:
                 continue  # keep the reference taken when the hold began (no creeping)
             st.held = True
-            st.come_to_rest(w, zeta)
+            st.come_to_rest(self.scenario.sim)
             st.rest = feet_in_own_frame(st)
             st.steps = {"left": [], "right": []}
         self._advance()

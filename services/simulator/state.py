@@ -15,7 +15,7 @@ import numpy as np
 
 from common import pair
 from common.arrays import Array
-from common.config import Scenario
+from common.config import Scenario, SimConfig
 from common.messages import Footstep
 from common.robot_model import ARM_JOINTS
 from services.simulator.feet import FootPose, foot_pose
@@ -66,15 +66,16 @@ class RobotState:
     """Since ``end_steps`` and until new footsteps: the robot takes none of its agent's
     steps (reported in the sensors)."""
 
-    def come_to_rest(self, bandwidth: float, damping_ratio: float) -> None:
-        """The base brakes on its own servo: its CoM reference moves to where its PD (``ω`` =
-        ``bandwidth``, 1/s; ζ = ``damping_ratio``) settles under the last command's velocity
-        and acceleration feed-forward, ``com + a/ω² + 2ζ·v/ω`` (m), and those become zero.
+    def come_to_rest(self, sim: SimConfig) -> None:
+        """The base brakes on its own servo: its CoM reference moves to where its PD (ω =
+        ``sim.com_bandwidth``, 1/s; ζ = ``sim.com_damping_ratio``) settles under the last
+        command's velocity and acceleration feed-forward, ``com + a/ω² + 2ζ·v/ω`` (m), and
+        those become zero.
 
         The servo's force is the same at that instant, so the acceleration stays continuous,
         and the CoM comes to rest on a reference it then reports (``Sensors.com_reference``).
         """
-        w, zeta = bandwidth, damping_ratio
+        w, zeta = sim.com_bandwidth, sim.com_damping_ratio
         self.com_ref = self.com_ref + self.com_acc / (w * w) + 2.0 * zeta * self.com_vel / w
         self.com_vel = np.zeros(2)
         self.com_acc = np.zeros(2)

@@ -35,3 +35,10 @@ def silent_agents(missing: list[Missing]) -> set[int]:
 def described(missing: list[Missing]) -> str:
     """``missing`` in words, for the simulator's error topic and log."""
     return ", ".join(f"{kind} {robot}" for kind, robot in missing)
+
+
+def consequence(missing: list[Missing]) -> str:
+    """What the world does about ``missing``, in words, for the error topic and log."""
+    if bases_uncommanded(missing):
+        return "holding still"
+    return "its robot's arms keep their targets and it takes no new step"
